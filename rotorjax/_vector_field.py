@@ -1,0 +1,100 @@
+"""The equations of motion, Eq. (26), as a pure vector field for `diffrax.ODETerm`.
+
+The state is y = (z1, y1, z2, y2, z1', y1', z2', y2') (m, m/s): disc, then casing.
+"""
+
+import equinox as eqx
+import jax.numpy as jnp
+from jaxtyping import Array, ArrayLike, Float
+
+from ._contact import (
+    AbstractContact,
+    contact_force_components,
+    friction_force,
+    relative_distance,
+)
+from ._params import RotorParams
+
+STATE_NAMES = ("z1", "y1", "z2", "y2", "dz1", "dy1", "dz2", "dy2")
+
+
+class Coefficients(eqx.Module):
+    """The constants of Eq. (26), derived once from `RotorParams` for the hot loop."""
+
+    m1: Array
+    m2: Array
+    unbalance: Array  # e, m (the forcing amplitude is m1 e ω²)
+    c_eq: Array
+    k_eq: Array
+    alpha: Array
+    k_s: Array
+    c_s: Array
+    k_h: Array
+    k_c: Array
+    chi: Array
+    mu: Array
+    delta0: Array
+
+    @classmethod
+    def from_params(cls, params: RotorParams) -> "Coefficients":
+        return cls(
+            m1=params.m1, m2=params.m2, unbalance=params.e, c_eq=params.c_eq,
+            k_eq=params.k_eq, alpha=params.alpha, k_s=params.k_s, c_s=params.c_s,
+            k_h=params.k_h, k_c=params.k_c, chi=params.chi, mu=params.mu, delta0=params.delta0,
+        )  # fmt: skip
+
+
+def penetration(y: Float[Array, "8"], delta0: ArrayLike) -> Float[Array, ""]:
+    """p = √((z1−z2)² + (y1−y2)²) − δ0 (m), Eq. (21)."""
+    return relative_distance(y[0] - y[2], y[1] - y[3]) - delta0
+
+
+def rub_forces(
+    y: Float[Array, "8"], coeffs: Coefficients, contact: AbstractContact
+) -> tuple[Float[Array, ""], Float[Array, ""], Float[Array, ""]]:
+    """(F_N, F_z, F_y) (N): normal force and its components on the disc, Eq. (20)–(25)."""
+    dz, dy = y[0] - y[2], y[1] - y[3]
+    p = relative_distance(dz, dy) - coeffs.delta0
+    normal = contact.normal_force(p, coeffs.k_h, coeffs.k_c, coeffs.chi)
+    f_z, f_y = contact_force_components(dz, dy, normal, friction_force(normal, coeffs.mu))
+    return normal, f_z, f_y
+
+
+def coefficient_field(
+    t: ArrayLike,
+    y: Float[Array, "8"],
+    coeffs: Coefficients,
+    omega: ArrayLike,
+    contact: AbstractContact,
+    forcing: tuple[ArrayLike, ArrayLike] | None = None,
+) -> Float[Array, "8"]:
+    """dy/dt of Eq. (26) from precomputed `Coefficients`.
+
+    `forcing` optionally gives (cos ωt, sin ωt) when the caller already has them.
+    """
+    z1, y1, z2, y2, vz1, vy1, vz2, vy2 = (y[i] for i in range(8))
+    _, f_z, f_y = rub_forces(y, coeffs, contact)
+    if forcing is None:
+        cos_wt, sin_wt = jnp.cos(omega * t), jnp.sin(omega * t)
+    else:
+        cos_wt, sin_wt = forcing
+    unbalance = coeffs.m1 * coeffs.unbalance * omega**2
+    shaft = coeffs.k_eq + coeffs.alpha * (z1 * z1 + y1 * y1)
+    az1 = (unbalance * cos_wt - coeffs.c_eq * vz1 - shaft * z1 + f_z) / coeffs.m1
+    ay1 = (unbalance * sin_wt - coeffs.c_eq * vy1 - shaft * y1 + f_y) / coeffs.m1
+    az2 = (-coeffs.c_s * vz2 - coeffs.k_s * z2 - f_z) / coeffs.m2
+    ay2 = (-coeffs.c_s * vy2 - coeffs.k_s * y2 - f_y) / coeffs.m2
+    return jnp.stack([vz1, vy1, vz2, vy2, az1, ay1, az2, ay2])
+
+
+def vector_field(
+    t: ArrayLike,
+    y: Float[Array, "8"],
+    args: tuple[RotorParams, ArrayLike, AbstractContact],
+) -> Float[Array, "8"]:
+    """dy/dt of Eq. (26) for `diffrax.ODETerm`; `args = (params, omega, contact)`.
+
+    `omega` is the rotational speed (rad/s), `contact` an `ExactContact` or `SmoothContact`.
+    """
+    params, omega, contact = args
+    return coefficient_field(t, y, Coefficients.from_params(params), omega, contact)
