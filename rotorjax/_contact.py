@@ -173,11 +173,15 @@ def _smooth_ramp(x):
 
 
 def _smooth_max(x, bound, width):
-    return bound + width * _smooth_ramp((x - bound) / width)
+    """max(x, bound) with its corner rounded over [bound − width, bound + width]."""
+    z = (x - bound) / width
+    return jnp.where(z >= 1, x, bound + width * _smooth_ramp(z))
 
 
 def _smooth_min(x, bound, width):
-    return bound - width * _smooth_ramp((bound - x) / width)
+    """min(x, bound) with its corner rounded over [bound − width, bound + width]."""
+    z = (bound - x) / width
+    return jnp.where(z >= 1, x, bound - width * _smooth_ramp(z))
 
 
 def _smooth_normal_force(p, k_h, k_c, chi, epsilon, share):
@@ -187,7 +191,7 @@ def _smooth_normal_force(p, k_h, k_c, chi, epsilon, share):
     eps1 = jnp.minimum(epsilon, p1 / 2)
     eps2 = jnp.minimum(epsilon, (p2 - p1) / 2)
     # Smoothed positive part of p: contact begins at p = −ε and the onset is C³.
-    rho = epsilon * _smooth_ramp(p / epsilon)
+    rho = _smooth_max(p, 0.0, epsilon)
     # Telescoping sum over the stages; each stage function is frozen outside its own domain,
     # so every term is a product of nonnegative nondecreasing functions of p.
     low_part = low(_smooth_min(rho, p1, eps1))

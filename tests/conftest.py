@@ -1,0 +1,17 @@
+import jax
+
+jax.config.update("jax_enable_x64", True)
+
+import pytest  # noqa: E402
+
+import rotorjax as rj  # noqa: E402
+
+
+@pytest.fixture(scope="session")
+def params():
+    return rj.RotorParams()
+
+
+@pytest.fixture(scope="session")
+def params_loaded():
+    return rj.RotorParams(beta=0.5)
