@@ -10,39 +10,39 @@ _jax.config.update("jax_enable_x64", True)
 if not _jax.numpy.zeros(()).dtype == _jax.numpy.float64:  # pragma: no cover
     raise RuntimeError("rotorjax needs float64: could not enable jax_enable_x64")
 
-from ._contact import (
-    CHI as CHI,
-    DEFAULT_EPSILON as DEFAULT_EPSILON,
-    AbstractContact as AbstractContact,
-    ExactContact as ExactContact,
-    SmoothContact as SmoothContact,
-    coating_share as coating_share,
-    coating_share_closed_form as coating_share_closed_form,
-    contact_force_components as contact_force_components,
-    friction_force as friction_force,
-    hertz_stiffness as hertz_stiffness,
-    low_rub_coefficient as low_rub_coefficient,
-    normal_force as normal_force,
-    rub_coefficient as rub_coefficient,
-    stage_thresholds as stage_thresholds,
-)
-from ._params import (
-    RotorParams as RotorParams,
-    with_coating_modulus as with_coating_modulus,
-    with_field as with_field,
-)
-from ._shaft import (
-    buckling_load as buckling_load,
-    cubic_stiffness as cubic_stiffness,
-    linear_stiffness as linear_stiffness,
-    restoring_force as restoring_force,
-)
-from ._vector_field import (
-    STATE_NAMES as STATE_NAMES,
-    Coefficients as Coefficients,
-    penetration as penetration,
-    rub_forces as rub_forces,
-    vector_field as vector_field,
-)
+from ._contact import CHI as CHI
+from ._contact import DEFAULT_EPSILON as DEFAULT_EPSILON
+from ._contact import AbstractContact as AbstractContact
+from ._contact import ExactContact as ExactContact
+from ._contact import SmoothContact as SmoothContact
+from ._contact import coating_share as coating_share
+from ._contact import coating_share_closed_form as coating_share_closed_form
+from ._contact import contact_force_components as contact_force_components
+from ._contact import friction_force as friction_force
+from ._contact import hertz_stiffness as hertz_stiffness
+from ._contact import low_rub_coefficient as low_rub_coefficient
+from ._contact import normal_force as normal_force
+from ._contact import rub_coefficient as rub_coefficient
+from ._contact import stage_thresholds as stage_thresholds
+from ._params import RotorParams as RotorParams
+from ._params import with_coating_modulus as with_coating_modulus
+from ._params import with_field as with_field
+from ._shaft import buckling_load as buckling_load
+from ._shaft import cubic_stiffness as cubic_stiffness
+from ._shaft import linear_stiffness as linear_stiffness
+from ._shaft import restoring_force as restoring_force
+from ._vector_field import STATE_NAMES as STATE_NAMES
+from ._vector_field import Coefficients as Coefficients
+from ._vector_field import penetration as penetration
+from ._vector_field import rub_forces as rub_forces
+from ._vector_field import vector_field as vector_field
 
 __version__ = "0.1.0"
+from ._grid import first_rub_speed as first_rub_speed
+from ._grid import grid as grid
+from ._grid import to_dataset as to_dataset
+from ._solve import CONTACT_MODES as CONTACT_MODES
+from ._solve import STATUS_NAMES as STATUS_NAMES
+from ._solve import Solution as Solution
+from ._solve import SolverConfig as SolverConfig
+from ._solve import simulate as simulate

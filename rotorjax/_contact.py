@@ -61,7 +61,9 @@ def coating_share_closed_form(
     p = jnp.asarray(penetration)
     disc = p * (27 * p * k_h**2 - 4 * k_c**2)
     f = jnp.cbrt(k_c * (27 * p * k_h**2 - 2 * k_c**2 + 3 * jnp.sqrt(3.0) * jnp.sqrt(disc) * k_h))
-    return (4 ** (1 / 3) * f / (6 * k_h) + k_c**2 * 4 ** (2 / 3) / (6 * k_h * f) - k_c / (3 * k_h)) ** 2
+    return (
+        4 ** (1 / 3) * f / (6 * k_h) + k_c**2 * 4 ** (2 / 3) / (6 * k_h * f) - k_c / (3 * k_h)
+    ) ** 2
 
 
 @jax.custom_jvp
@@ -98,7 +100,9 @@ def coating_share(penetration: ArrayLike, k_h: ArrayLike, k_c: ArrayLike) -> Flo
 
 def _high_rub_force(p, k_h, k_c, share):
     # k_c k_h √δ_h / (k_c + k_h √δ_h) · p, with u = (k_h/k_c)√δ_h: k_c u/(1+u) p.
-    delta_h = coating_share(p, k_h, k_c) if share == "robust" else coating_share_closed_form(p, k_h, k_c)
+    delta_h = (
+        coating_share(p, k_h, k_c) if share == "robust" else coating_share_closed_form(p, k_h, k_c)
+    )
     u = k_h / k_c * jnp.sqrt(delta_h)
     return k_c * u / (1 + u) * p
 
@@ -255,11 +259,15 @@ DEFAULT_EPSILON = 1e-6
 class SmoothContact(AbstractContact):
     """The smoothed law, C² everywhere, with width `epsilon` (m)."""
 
-    epsilon: Float[Array, ""] = eqx.field(converter=lambda x: jnp.asarray(x, dtype=float), default=DEFAULT_EPSILON)
+    epsilon: Float[Array, ""] = eqx.field(
+        converter=lambda x: jnp.asarray(x, dtype=float), default=DEFAULT_EPSILON
+    )
 
     def __check_init__(self):
         if not isinstance(self.epsilon, jax.core.Tracer) and not bool(jnp.all(self.epsilon > 0)):
-            raise ValueError(f"SmoothContact.epsilon = {self.epsilon} is not allowed: must be > 0 (m)")
+            raise ValueError(
+                f"SmoothContact.epsilon = {self.epsilon} is not allowed: must be > 0 (m)"
+            )
 
     def normal_force(self, penetration, k_h, k_c, chi):
         return normal_force(penetration, k_h, k_c, chi, epsilon=self.epsilon)

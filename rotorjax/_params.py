@@ -158,7 +158,22 @@ _UNITS = {
     "c_eq": "N·s/m", "k_c": "N/m", "k_s": "N/m", "c_s": "N·s/m", "E1": "Pa", "E2": "Pa",
     "delta0": "m", "k_h_given": "N/m^1.5",
 }  # fmt: skip
-_POSITIVE = ("m1", "m2", "R1", "R2", "l", "r", "E", "c_eq", "k_c", "k_s", "c_s", "E1", "E2", "delta0")
+_POSITIVE = (
+    "m1",
+    "m2",
+    "R1",
+    "R2",
+    "l",
+    "r",
+    "E",
+    "c_eq",
+    "k_c",
+    "k_s",
+    "c_s",
+    "E1",
+    "E2",
+    "delta0",
+)
 
 
 def _concrete(x):
@@ -171,10 +186,8 @@ def _concrete(x):
 def _fail(name, value, allowed):
     value = np.asarray(value)
     shown = value.item() if value.ndim == 0 else value.tolist()
-    unit = _UNITS.get(name, "")
-    raise ValueError(
-        f"RotorParams.{name} = {shown!r} is not allowed: must be {allowed}{' ' + unit if unit else ''}"
-    )
+    unit = f" {_UNITS[name]}" if name in _UNITS else ""
+    raise ValueError(f"RotorParams.{name} = {shown!r} is not allowed: must be {allowed}{unit}")
 
 
 def _check(params, name, ok, allowed):

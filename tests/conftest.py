@@ -2,9 +2,9 @@ import jax
 
 jax.config.update("jax_enable_x64", True)
 
-import pytest  # noqa: E402
+import pytest
 
-import rotorjax as rj  # noqa: E402
+import rotorjax as rj
 
 
 @pytest.fixture(scope="session")

@@ -2,11 +2,11 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
+from helpers import assert_significant
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import rotorjax as rj
-from helpers import assert_significant
 from rotorjax._contact import _smooth_ramp, _smooth_step
 
 K_C = 3e6

@@ -6,9 +6,9 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
+from helpers import assert_significant
 
 import rotorjax as rj
-from helpers import assert_significant
 
 # SPEC §3, computed from the equations.
 SPEC_SHAFT = {
@@ -115,9 +115,13 @@ BAD = [
 ]
 
 
-@pytest.mark.parametrize(("fields", "name", "allowed"), BAD, ids=[b[1] + "-" + str(i) for i, b in enumerate(BAD)])
+@pytest.mark.parametrize(
+    ("fields", "name", "allowed"), BAD, ids=[b[1] + "-" + str(i) for i, b in enumerate(BAD)]
+)
 def test_validation_names_field_value_and_range(fields, name, allowed):
-    with pytest.raises(ValueError, match=rf"RotorParams\.{name} = .* is not allowed: must be .*{allowed}"):
+    with pytest.raises(
+        ValueError, match=rf"RotorParams\.{name} = .* is not allowed: must be .*{allowed}"
+    ):
         rj.RotorParams(**fields)
 
 
@@ -133,6 +137,9 @@ def test_validation_is_skipped_while_tracing(params):
 
 
 def test_import_enables_float64_in_a_fresh_interpreter():
-    code = "import rotorjax, jax.numpy as jnp; print(jnp.zeros(()).dtype, rotorjax.RotorParams().k_s.dtype)"
+    code = (
+        "import rotorjax, jax.numpy as jnp;"
+        "print(jnp.zeros(()).dtype, rotorjax.RotorParams().k_s.dtype)"
+    )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.split() == ["float64", "float64"]

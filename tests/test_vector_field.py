@@ -7,9 +7,9 @@ import pytest
 import rotorjax as rj
 
 OMEGA = 140.0
-# Disc displaced 2.6 mm at 30° with the casing 0.05 mm the other way: 0.15 mm penetration.
-Y_RUB = jnp.array([2.6e-3 * np.cos(0.5), 2.6e-3 * np.sin(0.5), -5e-5 * np.cos(0.5), -5e-5 * np.sin(0.5),
-                   0.1, -0.2, 0.01, 0.03])  # fmt: skip
+# Disc displaced 2.6 mm at 0.5 rad with the casing 0.05 mm the other way: 0.15 mm penetration.
+DIRECTION = np.array([np.cos(0.5), np.sin(0.5)])
+Y_RUB = jnp.concatenate([2.6e-3 * DIRECTION, -5e-5 * DIRECTION, jnp.array([0.1, -0.2, 0.01, 0.03])])
 
 
 def reference_field(t, y, p, omega):
@@ -48,7 +48,13 @@ def test_internal_contact_forces_cancel_in_total_momentum(params):
     z1, y1, z2, y2, vz1, vy1, vz2, vy2 = Y_RUB
     p = params
     r2 = z1**2 + y1**2
-    ext_z = p.m1 * p.e * OMEGA**2 - p.c_eq * vz1 - (p.k_eq + p.alpha * r2) * z1 - p.c_s * vz2 - p.k_s * z2
+    ext_z = (
+        p.m1 * p.e * OMEGA**2
+        - p.c_eq * vz1
+        - (p.k_eq + p.alpha * r2) * z1
+        - p.c_s * vz2
+        - p.k_s * z2
+    )
     ext_y = -p.c_eq * vy1 - (p.k_eq + p.alpha * r2) * y1 - p.c_s * vy2 - p.k_s * y2
     np.testing.assert_allclose(p.m1 * dy[4] + p.m2 * dy[6], ext_z, rtol=1e-12)
     np.testing.assert_allclose(p.m1 * dy[5] + p.m2 * dy[7], ext_y, rtol=1e-12)
@@ -57,7 +63,13 @@ def test_internal_contact_forces_cancel_in_total_momentum(params):
 def test_vector_field_is_a_diffrax_term(params):
     term = diffrax.ODETerm(rj.vector_field)
     sol = diffrax.diffeqsolve(
-        term, diffrax.Tsit5(), 0.0, 0.01, 1e-4, jnp.zeros(8), args=(params, OMEGA, rj.SmoothContact())
+        term,
+        diffrax.Tsit5(),
+        0.0,
+        0.01,
+        1e-4,
+        jnp.zeros(8),
+        args=(params, OMEGA, rj.SmoothContact()),
     )
     assert sol.ys.shape == (1, 8) and np.all(np.isfinite(sol.ys))
 
@@ -69,7 +81,11 @@ def test_vector_field_vmaps_over_params_and_differentiates(params):
     for i, k in enumerate(k_s):
         single = rj.vector_field(0.0, Y_RUB, (params.replace(k_s=k), OMEGA, rj.SmoothContact()))
         np.testing.assert_allclose(out[i], single, rtol=1e-14)
-    g = jax.grad(lambda E: rj.vector_field(0.0, Y_RUB, (rj.with_coating_modulus(params, E), OMEGA, rj.SmoothContact()))[4])(10e9)
+    g = jax.grad(
+        lambda E: rj.vector_field(
+            0.0, Y_RUB, (rj.with_coating_modulus(params, E), OMEGA, rj.SmoothContact())
+        )[4]
+    )(10e9)
     assert np.isfinite(g) and g != 0
 
 

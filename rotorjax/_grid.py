@@ -1,0 +1,127 @@
+"""Cartesian parameter grids of `simulate`, vmapped, labelled with xarray."""
+
+from collections.abc import Mapping, Sequence
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import xarray as xr
+from jaxtyping import ArrayLike
+
+from ._params import NUMERIC_FIELDS, RotorParams, with_field
+from ._solve import STATUS_NAMES, simulate
+from ._vector_field import STATE_NAMES
+
+#: Axis names a grid accepts besides the numeric `RotorParams` fields.
+SPECIAL_AXES = ("omega", "E_coating")
+
+_UNITS = {"omega": "rad/s", "E_coating": "Pa", "k_s": "N/m", "beta": "1", "E1": "Pa", "E2": "Pa"}
+
+
+def check_axes(params: RotorParams, axes: Mapping[str, ArrayLike]) -> dict[str, np.ndarray]:
+    """Validate grid axes before any compute; returns them as 1-D float arrays."""
+    if "omega" not in axes:
+        raise ValueError("a grid needs an 'omega' axis (rad/s)")
+    allowed = SPECIAL_AXES + NUMERIC_FIELDS
+    checked = {}
+    for name, values in axes.items():
+        if name not in allowed:
+            raise ValueError(f"unknown grid axis {name!r}: must be one of {', '.join(allowed)}")
+        try:
+            array = np.asarray(values, dtype=float).reshape(-1)
+        except (TypeError, ValueError):
+            raise ValueError(f"grid axis {name!r} = {values!r}: values must be numeric") from None
+        if array.size == 0:
+            raise ValueError(f"grid axis {name!r} is empty: give at least one value")
+        if not np.all(np.isfinite(array)):
+            raise ValueError(f"grid axis {name!r} = {array.tolist()}: values must be finite")
+        checked[name] = array
+    if np.any(checked["omega"] <= 0):
+        raise ValueError(f"grid axis 'omega' = {checked['omega'].tolist()}: must be > 0 rad/s")
+    # Building the parameters from the concrete values runs RotorParams' validation.
+    changes = {}
+    for name, array in checked.items():
+        if name == "E_coating":
+            changes.update(E1=array, E2=array)
+        elif name != "omega":
+            changes[name] = array
+    if changes:
+        params.replace(**changes)
+    return checked
+
+
+def _set_all(params, names, values):
+    for name, value in zip(names, values, strict=True):
+        params = with_field(params, name, value)
+    return params
+
+
+def grid(
+    params: RotorParams,
+    axes: Mapping[str, ArrayLike],
+    *,
+    keep: Sequence[str] = ("poincare",),
+    **simulate_kwargs,
+) -> xr.Dataset:
+    """Run `simulate` over the Cartesian product of `axes`, vmapped, in one compiled call.
+
+    `axes` maps names (`omega`, `E_coating` for E1 = E2, or any numeric `RotorParams` field)
+    to 1-D values. Returns an `xarray.Dataset` with one dimension per axis, in the given
+    order, holding the diagnostics and, as listed in `keep`, `poincare` (dims ...,
+    revolution, state) and `ys` (..., sample, state). A failed point is marked in `status`
+    and does not affect the others.
+    """
+    checked = check_axes(params, axes)
+    names = list(checked)
+    shape = tuple(len(checked[n]) for n in names)
+    mesh = np.meshgrid(*(checked[n] for n in names), indexing="ij")
+    flat = [jnp.asarray(m.reshape(-1)) for m in mesh]
+    param_names = [n for n in names if n != "omega"]
+    omega_index = names.index("omega")
+
+    def run(*values):
+        values = list(values)
+        omega = values.pop(omega_index)
+        return simulate(_set_all(params, param_names, values), omega, **simulate_kwargs)
+
+    sol = jax.vmap(run)(*flat)
+    return to_dataset(sol, names, [checked[n] for n in names], shape, keep)
+
+
+def to_dataset(sol, names, coords, shape, keep=("poincare",)) -> xr.Dataset:
+    """Label a (flattened) batch of `Solution`s on the grid `names` × `coords`."""
+
+    def grid_array(x):
+        x = np.asarray(x)
+        return x.reshape(shape + x.shape[1:])
+
+    data = {
+        "contact_fraction": (names, grid_array(sol.contact_fraction), {"units": "1"}),
+        "max_penetration": (names, grid_array(sol.max_penetration), {"units": "m"}),
+        "max_normal_force": (names, grid_array(sol.max_normal_force), {"units": "N"}),
+        "n_contact_changes": (names, grid_array(sol.n_contact_changes), {}),
+        "first_contact_time": (names, grid_array(sol.first_contact_time), {"units": "s"}),
+        "status": (names, grid_array(sol.status), {"flag_meanings": " ".join(STATUS_NAMES)}),
+    }
+    if "poincare" in keep:
+        data["poincare"] = ([*names, "revolution", "state"], grid_array(sol.poincare), {})
+    if "ys" in keep:
+        data["ys"] = ([*names, "sample", "state"], grid_array(sol.ys), {})
+        data["ts"] = ([*names, "sample"], grid_array(sol.ts), {"units": "s"})
+    coord_vars = {
+        n: (n, c, {"units": _UNITS.get(n, "")}) for n, c in zip(names, coords, strict=True)
+    }
+    coord_vars["state"] = ("state", list(STATE_NAMES))
+    return xr.Dataset(data, coords=coord_vars)
+
+
+def first_rub_speed(
+    params: RotorParams, omegas: ArrayLike, **simulate_kwargs
+) -> tuple[float, xr.Dataset]:
+    """Lowest speed in `omegas` (rad/s) with contact (p > 0) in the recorded window.
+
+    Returns (speed or NaN if none, the grid dataset). Each speed starts from rest.
+    """
+    ds = grid(params, {"omega": omegas}, keep=(), **simulate_kwargs)
+    touching = ds.omega.values[(ds.max_penetration.values > 0) & (ds.status.values == 0)]
+    return (float(touching.min()) if touching.size else float("nan")), ds

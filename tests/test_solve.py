@@ -1,0 +1,278 @@
+"""The simulation engine: accuracy against analytic and reference solutions, modes, vmap, grad."""
+
+import logging
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import rotorjax as rj
+from rotorjax._vector_field import Coefficients, coefficient_field
+
+# --- no-rub linear response ------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("adaptive", [False, True], ids=["rk4", "tsit5"])
+def test_no_rub_linear_response_matches_analytic_amplitude(adaptive):
+    # e = 10 µm keeps the orbit far inside the clearance and α r² / k_eq below 1e-6.
+    p = rj.RotorParams(e=1e-5)
+    omegas = jnp.array([100.0, 150.0, 400.0])
+    sol = jax.vmap(
+        lambda w: rj.simulate(
+            p, w, n_transient=300, n_record=2, samples_per_rev=128, adaptive=adaptive
+        )
+    )(omegas)
+    assert np.all(sol.succeeded)
+    amplitude = jnp.mean(jnp.hypot(sol.ys[..., 0], sol.ys[..., 1]), axis=-1)
+    wn, two_zeta_wn = np.sqrt(p.k_eq / p.m1), p.c_eq / p.m1
+    analytic = p.e * omegas**2 / np.sqrt((wn**2 - omegas**2) ** 2 + (two_zeta_wn * omegas) ** 2)
+    np.testing.assert_allclose(amplitude, analytic, rtol=1e-4)
+    assert np.all(sol.max_penetration < 0) and np.all(sol.contact_fraction == 0)
+    np.testing.assert_array_equal(sol.ys[..., 2:4], 0.0)  # the casing never moves
+
+
+# --- contact onset: exact events against a fine reference -------------------------------------
+
+PARTIAL_RUB = dict(beta=0.5, omega=110.0)  # partial rub, quasi-periodic (see REPRODUCTION.md)
+
+
+def reference_first_onset(params, omega, steps_per_rev=8192, n_rev=2):
+    """First onset by fine RK4 of the contact-free motion and cubic Hermite root finding.
+
+    Before the first onset the exact contact force is zero, so this needs no contact model.
+    """
+    coeffs, dt = Coefficients.from_params(params), 2 * np.pi / omega / steps_per_rev
+
+    def step(y, n):
+        f = lambda t, s: coefficient_field(t, s, coeffs, omega, rj.ExactContact())  # noqa: E731
+        t = n * dt
+        k1 = f(t, y)
+        k2 = f(t + dt / 2, y + dt / 2 * k1)
+        k3 = f(t + dt / 2, y + dt / 2 * k2)
+        k4 = f(t + dt, y + dt * k3)
+        return y + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4), y
+
+    _, ys = jax.lax.scan(step, jnp.zeros(8), jnp.arange(steps_per_rev * n_rev))
+    ys = np.asarray(ys)
+    dz, dy = ys[:, 0] - ys[:, 2], ys[:, 1] - ys[:, 3]
+    delta = np.hypot(dz, dy)
+    pen = delta - float(params.delta0)
+    pen_rate = (dz * (ys[:, 4] - ys[:, 6]) + dy * (ys[:, 5] - ys[:, 7])) / np.maximum(delta, 1e-300)
+    k = int(np.argmax(pen > 0)) - 1
+    s = np.polynomial.Polynomial([0, 1])
+    h00, h10 = 2 * s**3 - 3 * s**2 + 1, s**3 - 2 * s**2 + s
+    h01, h11 = -2 * s**3 + 3 * s**2, s**3 - s**2
+    hermite = pen[k] * h00 + pen_rate[k] * dt * h10 + pen[k + 1] * h01 + pen_rate[k + 1] * dt * h11
+    root = next(r.real for r in hermite.roots() if abs(r.imag) < 1e-12 and 0 <= r.real <= 1)
+    return (k + root) * dt
+
+
+@pytest.fixture(scope="module")
+def onset_times():
+    params = rj.RotorParams(beta=PARTIAL_RUB["beta"])
+    omega = PARTIAL_RUB["omega"]
+    ref = reference_first_onset(params, omega)
+    out = {"reference": ref}
+    for mode in ("exact", "paper"):
+        sol = rj.simulate(params, omega, contact=mode, n_transient=1, n_record=1)
+        out[mode] = float(sol.first_contact_time)
+    return out
+
+
+def test_reference_onset_is_converged():
+    params = rj.RotorParams(beta=PARTIAL_RUB["beta"])
+    a = reference_first_onset(params, PARTIAL_RUB["omega"], steps_per_rev=8192)
+    b = reference_first_onset(params, PARTIAL_RUB["omega"], steps_per_rev=4096)
+    assert abs(a - b) < 1e-12
+
+
+def test_exact_first_onset_agrees_with_reference_to_1e_9_s(onset_times):
+    assert abs(onset_times["exact"] - onset_times["reference"]) < 1e-9
+
+
+def test_paper_scheme_onset_error_is_reported_and_larger_than_events(onset_times):
+    paper_error = abs(onset_times["paper"] - onset_times["reference"])
+    exact_error = abs(onset_times["exact"] - onset_times["reference"])
+    print(f"first-onset error: exact {exact_error:.2e} s, paper (gamma = 1 nm) {paper_error:.2e} s")
+    # The paper's interpolation stops once |p| <= gamma = 1e-9 m; at dp/dt ~ 0.08 m/s that
+    # is ~1e-8 s at most, while the events are located to root_tol.
+    assert paper_error < 1.3e-8
+    assert exact_error < paper_error
+
+
+# --- smooth against exact ------------------------------------------------------------------
+
+
+def test_smooth_converges_to_exact_through_repeated_rub_at_rate_two():
+    """Four revolutions from rest at a partial-rub point: 7 onsets and losses."""
+    params = rj.RotorParams(beta=PARTIAL_RUB["beta"])
+    kwargs = dict(n_transient=0, n_record=4, samples_per_rev=64)
+    exact = rj.simulate(
+        params, PARTIAL_RUB["omega"], contact="exact", rtol=1e-12, atol=1e-15, **kwargs
+    )
+    assert int(exact.n_contact_changes) >= 6
+    epsilons = jnp.array([4e-5, 2e-5, 1e-5, 5e-6])
+    smooth = jax.vmap(
+        lambda eps: rj.simulate(
+            params, PARTIAL_RUB["omega"], epsilon=eps, steps_per_rev=4096, **kwargs
+        )
+    )(epsilons)
+    errors = np.max(np.abs(smooth.ys[:, -1, :4] - exact.ys[-1, :4]), axis=-1)
+    rates = np.diff(np.log(errors)) / np.diff(np.log(epsilons))
+    np.testing.assert_allclose(rates, 2.0, atol=0.03)
+    print("smooth-exact state error (m) at eps =", np.asarray(epsilons), ":", errors)
+
+
+FULL_RUB = dict(beta=0.0, omega=500.0)  # period-1 full annular rub, p ≈ 75 µm
+
+
+@pytest.fixture(scope="module")
+def full_rub_exact():
+    params = rj.RotorParams(beta=FULL_RUB["beta"])
+    return rj.simulate(params, FULL_RUB["omega"], contact="exact", n_transient=300, n_record=2,
+                       samples_per_rev=128)  # fmt: skip
+
+
+def test_full_annular_rub_point_is_converged_period_one(full_rub_exact):
+    sol = full_rub_exact
+    assert sol.succeeded and float(sol.contact_fraction) == pytest.approx(1.0, abs=1e-9)
+    assert int(sol.n_contact_changes) == 0
+    np.testing.assert_allclose(sol.poincare[-1, :4], sol.poincare[-2, :4], atol=1e-10)
+
+
+def test_smooth_default_epsilon_matches_exact_at_converged_full_rub(full_rub_exact):
+    params = rj.RotorParams(beta=FULL_RUB["beta"])
+    smooth = rj.simulate(
+        params, FULL_RUB["omega"], n_transient=300, n_record=2, samples_per_rev=256
+    )
+    # Here p ≫ ε, so the laws coincide and the RK4 error (∝ dt⁴) is all that is left.
+    np.testing.assert_allclose(smooth.poincare[-1, :4], full_rub_exact.poincare[-1, :4], atol=3e-11)
+
+
+# --- first rub speeds ----------------------------------------------------------------------
+
+
+@pytest.mark.parametrize(("beta", "omegas", "expected"), [
+    (0.0, np.arange(134.0, 146.0), (139, 141)),
+    (0.5, np.arange(95.0, 107.0), (100, 102)),
+])  # fmt: skip
+def test_first_rub_speed_from_rest(beta, omegas, expected):
+    speed, ds = rj.first_rub_speed(rj.RotorParams(beta=beta), omegas, n_transient=300, n_record=8)
+    assert expected[0] <= speed <= expected[1]
+    below = ds.max_penetration.sel(omega=omegas[omegas < speed])
+    assert np.all(below < 0)
+
+
+# --- gradients -----------------------------------------------------------------------------
+
+
+def _mean_radial_amplitude(E_coating, k_s):
+    params = rj.with_field(rj.with_coating_modulus(rj.RotorParams(), E_coating), "k_s", k_s)
+    sol = rj.simulate(params, FULL_RUB["omega"], n_transient=300, n_record=2, samples_per_rev=128)
+    return jnp.mean(jnp.hypot(sol.ys[:, 0], sol.ys[:, 1]))
+
+
+def test_grad_wrt_coating_modulus_and_support_stiffness_matches_finite_differences():
+    E0, k0 = 210e9, 20e6
+    grad = jax.jit(jax.grad(_mean_radial_amplitude, argnums=(0, 1)))(E0, k0)
+    response = jax.jit(_mean_radial_amplitude)
+    h = 1e-4
+    fd_E = (response(E0 * (1 + h), k0) - response(E0 * (1 - h), k0)) / (2 * h * E0)
+    fd_k = (response(E0, k0 * (1 + h)) - response(E0, k0 * (1 - h))) / (2 * h * k0)
+    np.testing.assert_allclose(grad[0], fd_E, rtol=1e-4)
+    np.testing.assert_allclose(grad[1], fd_k, rtol=1e-4)
+    assert grad[0] != 0 and grad[1] != 0
+
+
+# --- vmap, grids and failures --------------------------------------------------------------
+
+SMALL = dict(n_transient=20, n_record=2, samples_per_rev=64)
+
+
+def test_vmapped_grid_equals_single_runs():
+    omegas, k_s = [120.0, 139.0, 150.0], [2e6, 200e6]
+    ds = rj.grid(rj.RotorParams(), {"omega": omegas, "k_s": k_s}, **SMALL)
+    assert ds.poincare.dims == ("omega", "k_s", "revolution", "state")
+    for w in omegas:
+        for k in k_s:
+            single = rj.simulate(rj.RotorParams(k_s=k), w, **SMALL)
+            point = ds.sel(omega=w, k_s=k)
+            np.testing.assert_allclose(point.poincare, single.poincare, rtol=1e-9, atol=1e-15)
+            np.testing.assert_allclose(point.max_penetration, single.max_penetration, rtol=1e-9)
+
+
+def test_vmap_over_initial_states():
+    y0 = jnp.zeros((3, 8)).at[:, 0].set(jnp.array([0.0, 1e-3, -1e-3]))
+    batch = jax.vmap(lambda y: rj.simulate(rj.RotorParams(), 120.0, y0=y, **SMALL))(y0)
+    single = rj.simulate(rj.RotorParams(), 120.0, y0=y0[1], **SMALL)
+    np.testing.assert_allclose(batch.poincare[1], single.poincare, rtol=1e-9, atol=1e-15)
+
+
+def test_failed_grid_point_is_reported_and_others_complete():
+    # k_s = 1e13 N/m makes fixed-step RK4 unstable at 64 steps per revolution.
+    ds = rj.grid(rj.RotorParams(), {"omega": [120.0], "k_s": [20e6, 1e13, 2e6]}, **SMALL)
+    status = ds.status.values[0]
+    assert list(status) == [0, rj.STATUS_NAMES.index("nonfinite_state"), 0]
+    assert np.all(np.isfinite(ds.poincare.values[0, [0, 2]]))
+
+
+def test_exact_mode_reports_max_steps_per_point():
+    params = rj.RotorParams()
+    sol = jax.vmap(lambda m: rj.simulate(params, 150.0, contact="exact", max_steps=2, **SMALL))(
+        jnp.arange(2)
+    )
+    assert list(sol.status_name) == ["max_steps_reached"] * 2
+
+
+# --- recompilation -------------------------------------------------------------------------
+
+
+def test_changing_values_does_not_retrace():
+    @eqx.filter_jit
+    @eqx.debug.assert_max_traces(max_traces=1)
+    def run(params, omega, epsilon):
+        return rj.simulate(params, omega, epsilon=epsilon, **SMALL).poincare
+
+    base, value = rj.RotorParams(), jnp.asarray
+    run(base, value(120.0), value(1e-6))
+    run(base, value(130.0), value(1e-6))
+    run(base.replace(k_s=2e6, beta=0.3), value(130.0), value(2e-6))
+    run(rj.with_coating_modulus(base, 1e9), value(131.0), value(1e-7))
+
+
+def test_public_simulate_does_not_recompile_for_new_values(caplog):
+    rj.simulate(rj.RotorParams(), 120.0, **SMALL)
+    with jax.log_compiles(True), caplog.at_level(logging.WARNING):
+        rj.simulate(rj.RotorParams(k_s=3e6, beta=0.2), 125.0, epsilon=2e-6, **SMALL)
+    compiled = [r.getMessage() for r in caplog.records if "_simulate" in r.getMessage()]
+    assert compiled == []
+
+
+# --- input checking ------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize(("kwargs", "match"), [
+    (dict(omega=-1.0), "omega"),
+    (dict(contact="magic"), "contact"),
+    (dict(n_record=0), "n_record"),
+    (dict(samples_per_rev=64, steps_per_rev=100), "steps_per_rev"),
+    (dict(epsilon=0.0), "epsilon"),
+    (dict(y0=jnp.zeros(4)), "y0"),
+])  # fmt: skip
+def test_simulate_rejects_bad_input(kwargs, match):
+    kwargs = {"omega": 100.0, **kwargs}
+    with pytest.raises(ValueError, match=match):
+        rj.simulate(rj.RotorParams(), **kwargs)
+
+
+def test_grid_rejects_bad_axes_before_compute():
+    with pytest.raises(ValueError, match="unknown grid axis 'k_z'"):
+        rj.grid(rj.RotorParams(), {"omega": [100.0], "k_z": [1.0]})
+    with pytest.raises(ValueError, match="'k_s' is empty"):
+        rj.grid(rj.RotorParams(), {"omega": [100.0], "k_s": []})
+    with pytest.raises(ValueError, match="numeric"):
+        rj.grid(rj.RotorParams(), {"omega": ["fast"]})
+    with pytest.raises(ValueError, match=r"RotorParams\.beta"):
+        rj.grid(rj.RotorParams(), {"omega": [100.0], "beta": [0.2, 1.5]})
