@@ -46,3 +46,30 @@ from ._solve import STATUS_NAMES as STATUS_NAMES
 from ._solve import Solution as Solution
 from ._solve import SolverConfig as SolverConfig
 from ._solve import simulate as simulate
+from ._analysis import (
+    MOTIONS as MOTIONS,
+    RUB_FORMS as RUB_FORMS,
+    PeriodicOrbit as PeriodicOrbit,
+    chaos_threshold as chaos_threshold,
+    find_periodic_orbit as find_periodic_orbit,
+    disc_spectrum as disc_spectrum,
+    full_spectrum as full_spectrum,
+    lyapunov_exponent as lyapunov_exponent,
+    map_lyapunov_exponent as map_lyapunov_exponent,
+    motion_code as motion_code,
+    motion_name as motion_name,
+    rub_form as rub_form,
+    rub_form_code as rub_form_code,
+    stroboscopic_period as stroboscopic_period,
+    whirl_direction as whirl_direction,
+)
+from ._bifurcation import (
+    bifurcation as bifurcation,
+    initial_states as initial_states,
+)
+from ._plots import (
+    plot_bifurcation as plot_bifurcation,
+    plot_orbit as plot_orbit,
+    plot_spectrum as plot_spectrum,
+    plot_waveform as plot_waveform,
+)

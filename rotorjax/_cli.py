@@ -65,10 +65,23 @@ def _cmd_info(args):
 
 
 def _cmd_simulate(args):
+    from ._analysis import (
+        chaos_threshold,
+        lyapunov_exponent,
+        motion_code,
+        motion_name,
+        rub_form,
+        stroboscopic_period,
+    )
     from ._solve import simulate
 
     params = _params_from(args)
     sol = simulate(params, args.omega, **_solver_kwargs(args))
+    lam = lyapunov_exponent(
+        params, args.omega, sol.y_final, n_rev=args.n_lyapunov, steps_per_rev=args.samples_per_rev
+    )
+    period = stroboscopic_period(sol.poincare) if args.n_record > 1 else 0
+    motion = motion_name(motion_code(period, lam, chaos_threshold(args.omega, args.n_lyapunov)))
     out = {
         "omega": args.omega,
         "beta": args.beta,
@@ -78,7 +91,12 @@ def _cmd_simulate(args):
         "n_contact_changes": int(sol.n_contact_changes),
         "poincare_y1": np.asarray(sol.poincare[:, 1]).tolist(),
         "status": sol.status_name,
+        "rub_form": rub_form(sol),
+        "motion": motion,
+        "lyapunov": float(lam),
     }
+    if args.plot:
+        _simulate_plots(sol, params, args.plot)
     if args.json:
         print(json.dumps(out))
         return
@@ -86,6 +104,79 @@ def _cmd_simulate(args):
         if key == "poincare_y1":
             value = f"{len(value)} samples, last {value[-1]:.6e} m"
         print(f"{key:>20s}  {value}")
+
+
+def _simulate_plots(sol, params, out_dir):
+    from pathlib import Path
+
+    import matplotlib
+
+    matplotlib.use("Agg")
+    from ._plots import plot_orbit, plot_spectrum, plot_waveform
+
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    stem = f"omega{float(sol.omega):g}"
+    for name, plot in (("orbit", plot_orbit), ("waveform", plot_waveform)):
+        fig, _ = plot(sol, params)
+        fig.savefig(out / f"{stem}_{name}.png", dpi=150)
+    fig, _ = plot_spectrum(sol)
+    fig.savefig(out / f"{stem}_spectrum.png", dpi=150)
+
+
+def _cmd_bifurcation(args):
+    from pathlib import Path
+
+    import matplotlib
+
+    matplotlib.use("Agg")
+    from ._bifurcation import bifurcation
+    from ._plots import plot_bifurcation
+
+    params = _params_from(args)
+    out = Path(args.out)
+    _check_writable(out)
+    omegas = np.linspace(args.omega_min, args.omega_max, args.n)
+    ds = bifurcation(
+        params, omegas, ics=args.ics, continuation=args.continuation,
+        n_transient=args.n_transient, n_record=args.n_record,
+        samples_per_rev=args.samples_per_rev, lyapunov=not args.no_lyapunov,
+        batch_size=args.batch_size, progress=not args.json,
+    )  # fmt: skip
+    stem = f"bifurcation_beta{args.beta:g}"
+    ds.attrs.update(beta=args.beta, command=" ".join(sys.argv))
+    ds.to_netcdf(out / f"{stem}.nc", engine="h5netcdf")
+    color = "motion" if "motion" in ds else "rub_form"
+    fig, _ = plot_bifurcation(ds, color_by=color)
+    fig.savefig(out / f"{stem}.png", dpi=150)
+    summary = {
+        "dataset": str(out / f"{stem}.nc"),
+        "figure": str(out / f"{stem}.png"),
+        "n_points": int(ds.sizes["omega"] * ds.sizes["ic"]),
+        "failed": int((ds.status != 0).sum()),
+    }
+    if "motion" in ds:
+        names = ds.motion.attrs["flag_meanings"].split()
+        counts = np.bincount(ds.motion.values.ravel(), minlength=len(names))
+        summary["motion_counts"] = {n: int(c) for n, c in zip(names, counts, strict=True) if c}
+    if args.json:
+        print(json.dumps(summary))
+    else:
+        for key, value in summary.items():
+            print(f"{key:>14s}  {value}")
+
+
+def _check_writable(path):
+    from pathlib import Path
+
+    path = Path(path)
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+        probe = path / ".rotorjax-write-test"
+        probe.touch()
+        probe.unlink()
+    except OSError as error:
+        raise ValueError(f"--out {str(path)!r} is not writable: {error.strerror}") from None
 
 
 def _cmd_first_rub(args):
@@ -117,7 +208,24 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--omega", type=float, required=True, help="rotational speed, rad/s")
     _add_model_options(p)
     _add_solver_options(p)
+    p.add_argument("--n-lyapunov", type=int, default=100, help="revolutions for the exponent")
+    p.add_argument("--plot", metavar="DIR", default=None, help="write orbit, waveform, spectrum")
     p.set_defaults(func=_cmd_simulate)
+
+    p = sub.add_parser("bifurcation", help="bifurcation diagram over omega (dataset and PNG)")
+    _add_model_options(p)
+    p.add_argument("--omega-min", type=float, default=100.0)
+    p.add_argument("--omega-max", type=float, default=900.0)
+    p.add_argument("--n", type=int, default=401, help="number of speeds")
+    p.add_argument("--ics", type=int, default=1, help="initial states per speed (rest first)")
+    p.add_argument("--continuation", choices=("up", "down"), default=None)
+    p.add_argument("--n-transient", type=int, default=300)
+    p.add_argument("--n-record", type=int, default=64)
+    p.add_argument("--samples-per-rev", type=int, default=256)
+    p.add_argument("--no-lyapunov", action="store_true", help="skip exponents and motion types")
+    p.add_argument("--batch-size", type=int, default=32, help="points per compiled batch")
+    p.add_argument("--out", default="out", help="output folder (default ./out)")
+    p.set_defaults(func=_cmd_bifurcation)
 
     p = sub.add_parser("first-rub", help="lowest speed with contact, each speed from rest")
     _add_model_options(p)

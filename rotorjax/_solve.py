@@ -37,6 +37,7 @@ class Solution(eqx.Module):
     ys: Float[Array, "*batch n_samples 8"]
     poincare: Float[Array, "*batch n_record 8"]  # y at t = kT over the recorded window
     transient_poincare: Float[Array, "*batch n_transient 8"]  # y at t = kT, k < n_transient
+    y_final: Float[Array, "*batch 8"]  # y at the end of the recorded window
     contact_fraction: Float[Array, "*batch"]  # share of the recorded window in contact
     max_penetration: Float[Array, "*batch"]  # max p over the recorded window, m
     max_normal_force: Float[Array, "*batch"]  # max F_N over the recorded window, N
@@ -190,8 +191,8 @@ def _fixed_step_solver(coeffs, omega, contact, cfg, paper):
     def record(y, stats):
         carry = (y, jnp.asarray(cfg.n_transient * cfg.steps_per_rev), stats.reset_window())
         length = cfg.n_record * cfg.samples_per_rev
-        (_, _, stats), (ts, ys) = jax.lax.scan(sample, carry, None, length=length)
-        return ts, ys, stats, stats.contact_time / (cfg.n_record * period)
+        (y_final, _, stats), (ts, ys) = jax.lax.scan(sample, carry, None, length=length)
+        return ts, ys, y_final, stats, stats.contact_time / (cfg.n_record * period)
 
     return transient, record
 
@@ -208,24 +209,25 @@ def _adaptive_run(coeffs, omega, y0, contact, cfg):
     period = 2 * jnp.pi / omega
     strobe_ts = jnp.arange(cfg.n_transient) * period
     ts = _record_times(period, cfg)
+    t_end = (cfg.n_transient + cfg.n_record) * period
     term = diffrax.ODETerm(lambda t, y, args: coefficient_field(t, y, coeffs, omega, contact))
     sol = diffrax.diffeqsolve(
         term,
         diffrax.Tsit5(),
         0.0,
-        ts[-1],
+        t_end,
         period / cfg.samples_per_rev,
         y0,
-        saveat=diffrax.SaveAt(ts=jnp.concatenate([strobe_ts, ts])),
+        saveat=diffrax.SaveAt(ts=jnp.concatenate([strobe_ts, ts, t_end[None]])),
         stepsize_controller=diffrax.PIDController(rtol=cfg.rtol, atol=cfg.atol),
         max_steps=cfg.max_steps,
         throw=False,
     )
-    strobes, ys = sol.ys[: cfg.n_transient], sol.ys[cfg.n_transient :]
+    strobes, ys, y_final = sol.ys[: cfg.n_transient], sol.ys[cfg.n_transient : -1], sol.ys[-1]
     p = jax.vmap(penetration, (0, None))(ys, coeffs.delta0)
     stats = _Stats.start(penetration(y0, coeffs.delta0))
-    p_all = jax.vmap(penetration, (0, None))(sol.ys, coeffs.delta0)
-    t_all = sol.ts
+    p_all = jax.vmap(penetration, (0, None))(sol.ys[:-1], coeffs.delta0)
+    t_all = sol.ts[:-1]
     onset = (p_all[:-1] <= 0) & (p_all[1:] > 0)
     t_cross = t_all[:-1] + (t_all[1:] - t_all[:-1]) * (-p_all[:-1]) / jnp.where(
         onset, p_all[1:] - p_all[:-1], 1.0
@@ -241,7 +243,7 @@ def _adaptive_run(coeffs, omega, y0, contact, cfg):
         first_contact=first,
         status=_status_from_result(sol.result),
     )
-    return strobes, ts, ys, stats, jnp.mean(in_contact)
+    return strobes, ts, ys, y_final, stats, jnp.mean(in_contact)
 
 
 def _status_from_result(result):
@@ -343,7 +345,7 @@ def _exact_solver(coeffs, omega, cfg):
         state = start(y, cfg.n_transient * period, stats.reset_window())
         state, ys = jax.lax.scan(sample, state, jnp.arange(cfg.n_record * n_sub))
         fraction = state.stats.contact_time / (cfg.n_record * period)
-        return _record_times(period, cfg), ys, state.stats, fraction
+        return _record_times(period, cfg), ys, state.y, state.stats, fraction
 
     return transient, record
 
@@ -418,7 +420,7 @@ def _simulate(params: RotorParams, omega, y0, cfg: SolverConfig) -> Solution:
     coeffs = Coefficients.from_params(params)
     smooth = SmoothContact(cfg.epsilon)
     if cfg.contact == "smooth" and cfg.adaptive:
-        strobes, ts, ys, stats, fraction = _adaptive_run(coeffs, omega, y0, smooth, cfg)
+        strobes, ts, ys, y_final, stats, fraction = _adaptive_run(coeffs, omega, y0, smooth, cfg)
     else:
         if cfg.contact in ("smooth", "smooth_then_exact"):
             transient, record = _fixed_step_solver(coeffs, omega, smooth, cfg, paper=False)
@@ -429,7 +431,7 @@ def _simulate(params: RotorParams, omega, y0, cfg: SolverConfig) -> Solution:
         if cfg.contact == "smooth_then_exact":
             _, record = _exact_solver(coeffs, omega, cfg)
         y, stats, strobes = transient(y0)
-        ts, ys, stats, fraction = record(y, stats)
+        ts, ys, y_final, stats, fraction = record(y, stats)
     n_strobe = cfg.samples_per_rev
     normal = (ExactContact() if cfg.contact != "smooth" else smooth).normal_force(
         stats.max_p, coeffs.k_h, coeffs.k_c, coeffs.chi
@@ -441,6 +443,7 @@ def _simulate(params: RotorParams, omega, y0, cfg: SolverConfig) -> Solution:
         ys=ys,
         poincare=ys[::n_strobe],
         transient_poincare=strobes,
+        y_final=y_final,
         contact_fraction=fraction,
         max_penetration=stats.max_p,
         max_normal_force=normal,

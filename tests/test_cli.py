@@ -21,7 +21,7 @@ def test_simulate_json_has_the_documented_keys(capsys):
     out = run_json(capsys, ["simulate", "--omega", "150", "--json", *FAST])
     assert set(out) == {
         "omega", "beta", "contact_fraction", "max_penetration_m", "max_normal_force_N",
-        "n_contact_changes", "poincare_y1", "status",
+        "n_contact_changes", "poincare_y1", "status", "rub_form", "motion", "lyapunov",
     }  # fmt: skip
     assert out["status"] == "success" and len(out["poincare_y1"]) == 2
 
@@ -43,3 +43,31 @@ def test_first_rub_json(capsys):
 def test_bad_input_exits_2_with_a_clear_message(capsys, argv, message):
     assert main(argv) == 2
     assert message in capsys.readouterr().err
+
+
+def test_simulate_json_gains_classification(capsys, tmp_path):
+    argv = ["simulate", "--omega", "100", "--json", "--n-lyapunov", "20", *FAST]
+    out = run_json(capsys, [*argv, "--plot", str(tmp_path)])
+    assert out["rub_form"] == "no_rub" and out["lyapunov"] < 0
+    assert out["motion"] in ("period-1", "quasi-periodic")
+    assert sorted(p.name for p in tmp_path.iterdir()) == [
+        "omega100_orbit.png", "omega100_spectrum.png", "omega100_waveform.png",
+    ]  # fmt: skip
+
+
+def test_bifurcation_writes_dataset_and_figure(capsys, tmp_path):
+    import xarray as xr
+
+    argv = ["bifurcation", "--omega-min", "100", "--omega-max", "150", "--n", "4", "--json"]
+    argv += ["--n-transient", "20", "--n-record", "4", "--samples-per-rev", "64", "--no-lyapunov"]
+    out = run_json(capsys, [*argv, "--batch-size", "3", "--out", str(tmp_path)])
+    ds = xr.open_dataset(out["dataset"], engine="h5netcdf")
+    assert ds.strobe.shape == (4, 1, 4) and out["failed"] == 0
+    assert (tmp_path / "bifurcation_beta0.png").stat().st_size > 0
+
+
+def test_bifurcation_refuses_an_unwritable_folder(capsys, tmp_path):
+    blocker = tmp_path / "file"
+    blocker.write_text("")
+    assert main(["bifurcation", "--out", str(blocker / "sub")]) == 2
+    assert "not writable" in capsys.readouterr().err
