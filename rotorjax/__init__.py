@@ -38,38 +38,32 @@ from ._vector_field import rub_forces as rub_forces
 from ._vector_field import vector_field as vector_field
 
 __version__ = "0.1.0"
+from ._analysis import MOTIONS as MOTIONS
+from ._analysis import RUB_FORMS as RUB_FORMS
+from ._analysis import PeriodicOrbit as PeriodicOrbit
+from ._analysis import chaos_threshold as chaos_threshold
+from ._analysis import disc_spectrum as disc_spectrum
+from ._analysis import find_periodic_orbit as find_periodic_orbit
+from ._analysis import full_spectrum as full_spectrum
+from ._analysis import lyapunov_exponent as lyapunov_exponent
+from ._analysis import map_lyapunov_exponent as map_lyapunov_exponent
+from ._analysis import motion_code as motion_code
+from ._analysis import motion_name as motion_name
+from ._analysis import rub_form as rub_form
+from ._analysis import rub_form_code as rub_form_code
+from ._analysis import stroboscopic_period as stroboscopic_period
+from ._analysis import whirl_direction as whirl_direction
+from ._bifurcation import bifurcation as bifurcation
+from ._bifurcation import initial_states as initial_states
 from ._grid import first_rub_speed as first_rub_speed
 from ._grid import grid as grid
 from ._grid import to_dataset as to_dataset
+from ._plots import plot_bifurcation as plot_bifurcation
+from ._plots import plot_orbit as plot_orbit
+from ._plots import plot_spectrum as plot_spectrum
+from ._plots import plot_waveform as plot_waveform
 from ._solve import CONTACT_MODES as CONTACT_MODES
 from ._solve import STATUS_NAMES as STATUS_NAMES
 from ._solve import Solution as Solution
 from ._solve import SolverConfig as SolverConfig
 from ._solve import simulate as simulate
-from ._analysis import (
-    MOTIONS as MOTIONS,
-    RUB_FORMS as RUB_FORMS,
-    PeriodicOrbit as PeriodicOrbit,
-    chaos_threshold as chaos_threshold,
-    find_periodic_orbit as find_periodic_orbit,
-    disc_spectrum as disc_spectrum,
-    full_spectrum as full_spectrum,
-    lyapunov_exponent as lyapunov_exponent,
-    map_lyapunov_exponent as map_lyapunov_exponent,
-    motion_code as motion_code,
-    motion_name as motion_name,
-    rub_form as rub_form,
-    rub_form_code as rub_form_code,
-    stroboscopic_period as stroboscopic_period,
-    whirl_direction as whirl_direction,
-)
-from ._bifurcation import (
-    bifurcation as bifurcation,
-    initial_states as initial_states,
-)
-from ._plots import (
-    plot_bifurcation as plot_bifurcation,
-    plot_orbit as plot_orbit,
-    plot_spectrum as plot_spectrum,
-    plot_waveform as plot_waveform,
-)
