@@ -11,8 +11,8 @@ from jaxtyping import Array, ArrayLike, Bool, Complex, Float, Int
 
 from ._contact import DEFAULT_EPSILON, SmoothContact
 from ._params import RotorParams
-from ._solve import Solution, _rk4
-from ._vector_field import Coefficients, coefficient_field
+from ._solve import Solution, rk4_stepper
+from ._vector_field import Coefficients
 
 #: Rub forms, indexed by the codes `rub_form_code` returns.
 RUB_FORMS = ("no_rub", "partial_rub", "full_annular_rub")
@@ -84,6 +84,35 @@ def chaos_threshold(omega: ArrayLike, n_rev: int) -> Float[Array, "*batch"]:
     return CHAOS_RESOLUTIONS * jnp.asarray(omega) / (2 * jnp.pi * n_rev)
 
 
+#: A window whose n-revolution gaps shrink by this factor, ending below SETTLING_ATOL (m),
+#: is still settling onto a period-n orbit.
+SETTLING_FACTOR, SETTLING_ATOL = 10.0, 1e-5
+
+
+def settling_period(
+    poincare: Float[ArrayLike, "*batch n_samples 8"], *, max_period: int = MAX_PERIOD
+) -> Int[Array, "*batch"]:
+    """Smallest n whose gaps |P_{k+n} − P_k| (displacements) shrink by `SETTLING_FACTOR` from
+    the first to the last quarter of the window and end below `SETTLING_ATOL`, else 0.
+
+    Light damping makes 300 revolutions too short at high speed; such a response is settling
+    onto a period-n orbit, not quasi-periodic.
+    """
+    samples = jnp.asarray(poincare)[..., :4]
+    n_samples = samples.shape[-2]
+    found = []
+    for n in range(1, min(max_period, n_samples // 4) + 1):
+        gaps = jnp.max(jnp.abs(samples[..., n:, :] - samples[..., :-n, :]), axis=-1)
+        quarter = max(gaps.shape[-1] // 4, 1)
+        early = jnp.median(gaps[..., :quarter], axis=-1)
+        late = jnp.max(gaps[..., -quarter:], axis=-1)
+        found.append((late * SETTLING_FACTOR <= early) & (late <= SETTLING_ATOL))
+    if not found:
+        return jnp.zeros(samples.shape[:-2], dtype=int)
+    ok = jnp.stack(found, axis=-1)
+    return jnp.where(jnp.any(ok, axis=-1), jnp.argmax(ok, axis=-1) + 1, 0)
+
+
 def motion_code(
     period: ArrayLike, lyapunov: ArrayLike, threshold: ArrayLike
 ) -> Int[Array, "*batch"]:
@@ -126,17 +155,12 @@ def map_lyapunov_exponent(
 
 def _revolution_map(params, omega, steps_per_rev, epsilon, n_rev=1):
     """The stroboscopic map: `n_rev` revolutions of fixed-step RK4 from phase 0."""
-    coeffs = Coefficients.from_params(params)
-    contact = SmoothContact(epsilon)
-    dt = 2 * jnp.pi / omega / steps_per_rev
-
-    def field(t, y):
-        return coefficient_field(t, y, coeffs, omega, contact)
+    step, _ = rk4_stepper(
+        Coefficients.from_params(params), omega, SmoothContact(epsilon), steps_per_rev
+    )
 
     def strobe_map(y):
-        return jax.lax.fori_loop(
-            0, n_rev * steps_per_rev, lambda n, s: _rk4(field, n * dt, s, dt), y
-        )
+        return jax.lax.fori_loop(0, n_rev * steps_per_rev, step, y)
 
     return strobe_map
 

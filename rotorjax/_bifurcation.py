@@ -17,6 +17,7 @@ from ._analysis import (
     lyapunov_exponent,
     motion_code,
     rub_form_code,
+    settling_period,
     stroboscopic_period,
 )
 from ._contact import DEFAULT_EPSILON
@@ -85,6 +86,7 @@ def _analyse_point(params, omega, y0, s: _Settings):
         )
         used = jnp.asarray(s.n_transient)
     period = stroboscopic_period(sol.poincare)
+    settling = settling_period(sol.poincare)
     out = dict(
         poincare=sol.poincare,
         y_final=sol.y_final,
@@ -96,6 +98,7 @@ def _analyse_point(params, omega, y0, s: _Settings):
         n_transient=used,
         converged=period > 0,
         period=period,
+        settling_period=settling,
         rub_form=rub_form_code(sol.contact_fraction, sol.n_contact_changes),
     )
     if s.lyapunov:
@@ -104,9 +107,9 @@ def _analyse_point(params, omega, y0, s: _Settings):
             steps_per_rev=s.steps_per_rev, epsilon=s.epsilon,
         )  # fmt: skip
         threshold = chaos_threshold(omega, s.n_lyapunov)
-        out.update(
-            lyapunov=lam, chaos_threshold=threshold, motion=motion_code(period, lam, threshold)
-        )
+        # A response still settling onto a period-n orbit counts as period-n (not converged).
+        motion = motion_code(jnp.where(period > 0, period, settling), lam, threshold)
+        out.update(lyapunov=lam, chaos_threshold=threshold, motion=motion)
     return out
 
 
@@ -265,6 +268,7 @@ def _dataset(out, parameter, values, n_ics, state, continuation, settings) -> xr
         "n_transient": (dims, out["n_transient"], {"units": "revolutions"}),
         "converged": (dims, out["converged"], {}),
         "period": (dims, out["period"], {"long_name": "stroboscopic period (0: none <= 8)"}),
+        "settling_period": (dims, out["settling_period"], {"long_name": "period being settled on"}),
         "rub_form": (dims, out["rub_form"], {"flag_meanings": " ".join(RUB_FORMS)}),
     }
     if "lyapunov" in out:

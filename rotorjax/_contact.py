@@ -89,6 +89,24 @@ def _cubic_root_squared_jvp(primals, tangents):
     return w, 2.0 / (3.0 * jnp.sqrt(w) + 2.0) * dq
 
 
+@jax.custom_jvp
+def _cubic_root_high(q):
+    """u, the root of u³ + u² = q, for q ≥ 4/27 (one real root): hyperbolic Cardano, polished
+    by one Newton step. The hot path of the high-rub force."""
+    x = jnp.maximum(13.5 * q - 1.0, 1.0)
+    # cosh(arccosh(x)/3) = (c + 1/c)/2 with c = (x + √(x²−1))^{1/3}.
+    c = jnp.cbrt(x + jnp.sqrt(x * x - 1.0))
+    u = (c + 1.0 / c - 1.0) / 3.0
+    return u - (u * u * (u + 1) - q) / (u * (3 * u + 2))
+
+
+@_cubic_root_high.defjvp
+def _cubic_root_high_jvp(primals, tangents):
+    (q,), (dq,) = primals, tangents
+    u = _cubic_root_high(q)
+    return u, dq / (u * (3 * u + 2))
+
+
 def coating_share(penetration: ArrayLike, k_h: ArrayLike, k_c: ArrayLike) -> Float[Array, "..."]:
     """δ_h (m), the coating's share of a penetration p ≥ 0 (m), by a robust root of the cubic.
 
@@ -100,10 +118,12 @@ def coating_share(penetration: ArrayLike, k_h: ArrayLike, k_c: ArrayLike) -> Flo
 
 def _high_rub_force(p, k_h, k_c, share):
     # k_c k_h √δ_h / (k_c + k_h √δ_h) · p, with u = (k_h/k_c)√δ_h: k_c u/(1+u) p.
-    delta_h = (
-        coating_share(p, k_h, k_c) if share == "robust" else coating_share_closed_form(p, k_h, k_c)
-    )
-    u = k_h / k_c * jnp.sqrt(delta_h)
+    # Only called for p ≥ p2, where q = (k_h/k_c)² p ≥ 0.2 > 4/27.
+    ratio = k_h / k_c
+    if share == "robust":
+        u = _cubic_root_high(ratio**2 * p)
+    else:
+        u = ratio * jnp.sqrt(coating_share_closed_form(p, k_h, k_c))
     return k_c * u / (1 + u) * p
 
 
@@ -112,7 +132,8 @@ def _stage_forces(k_h, k_c, chi, share):
     c_mid = rub_coefficient(chi)
 
     def low(p):
-        return c_low * k_h * jnp.maximum(p, 0.0) ** 1.5
+        p = jnp.maximum(p, 0.0)
+        return c_low * k_h * p * jnp.sqrt(p)
 
     def mid(p):
         return c_mid * k_c * p

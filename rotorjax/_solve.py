@@ -116,7 +116,47 @@ def _rk4(field, t, y, dt):
     return y + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
 
 
-def _paper_step(field, t, y, dt, delta0, gamma, max_iter):
+def _phase_table(steps_per_rev):
+    """(cos, sin) of the forcing phase at every half step of a revolution: ωt = πk/steps."""
+    angles = jnp.pi * jnp.arange(2 * steps_per_rev) / steps_per_rev
+    return jnp.cos(angles), jnp.sin(angles)
+
+
+def _rk4_tabulated(field, n, y, dt, table):
+    """RK4 step n (from t = n dt) with the forcing phases read from `_phase_table`.
+
+    The phase of step n is exactly 2πn/steps_per_rev, so no trigonometry runs per step.
+    """
+    cos_table, sin_table = table
+    size = cos_table.shape[0]
+
+    def forcing(k):
+        k = k % size
+        return cos_table[k], sin_table[k]
+
+    start, half, end = forcing(2 * n), forcing(2 * n + 1), forcing(2 * n + 2)
+    k1 = field(y, start)
+    k2 = field(y + dt / 2 * k1, half)
+    k3 = field(y + dt / 2 * k2, half)
+    k4 = field(y + dt * k3, end)
+    return y + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+
+
+def rk4_stepper(coeffs, omega, contact, steps_per_rev):
+    """(step, dt): step(n, y) is fixed-step RK4 step n, from t = n dt, dt = T/steps_per_rev."""
+    table = _phase_table(steps_per_rev)
+    dt = 2 * jnp.pi / omega / steps_per_rev
+
+    def field(y, forcing):
+        return coefficient_field(None, y, coeffs, omega, contact, forcing=forcing)
+
+    def step(n, y):
+        return _rk4_tabulated(field, n, y, dt, table)
+
+    return step, dt
+
+
+def _paper_step(field, t, y, y_full, dt, delta0, gamma, max_iter):
     """One RK4 step with the contact-time correction of Eq. (28)–(29).
 
     When p changes sign over the step and |p_{k+1}| > γ, the step is shortened to
@@ -124,7 +164,6 @@ def _paper_step(field, t, y, dt, delta0, gamma, max_iter):
     rest of the step follows. The paper states it for onset; it is applied to loss too.
     """
     p0 = penetration(y, delta0)
-    y_full = _rk4(field, t, y, dt)
     p_full = penetration(y_full, delta0)
     crossed = ((p0 <= 0) & (p_full > 0)) | ((p0 > 0) & (p_full <= 0))
     needs = crossed & (jnp.abs(p_full) > gamma)
@@ -153,7 +192,7 @@ def _fixed_step_solver(coeffs, omega, contact, cfg, paper):
     """(transient, record) functions of the fixed-step RK4 path."""
     n_sub = cfg.steps_per_rev // cfg.samples_per_rev
     period = 2 * jnp.pi / omega
-    dt = period / cfg.steps_per_rev
+    rk4_step, dt = rk4_stepper(coeffs, omega, contact, cfg.steps_per_rev)
 
     def field(t, y):
         return coefficient_field(t, y, coeffs, omega, contact)
@@ -162,12 +201,11 @@ def _fixed_step_solver(coeffs, omega, contact, cfg, paper):
         y, n, stats = carry
         t = n * dt
         t_located = None
+        y_new = rk4_step(n, y)
         if paper:
             y_new, t_located = _paper_step(
-                field, t, y, dt, coeffs.delta0, cfg.paper_tolerance, cfg.paper_max_iter
+                field, t, y, y_new, dt, coeffs.delta0, cfg.paper_tolerance, cfg.paper_max_iter
             )
-        else:
-            y_new = _rk4(field, t, y, dt)
         p_prev, p_new = penetration(y, coeffs.delta0), penetration(y_new, coeffs.delta0)
         stats = _update_stats(stats, p_prev, p_new, t, t + dt, record, t_located)
         return y_new, n + 1, stats

@@ -252,3 +252,13 @@ def test_plots_have_labelled_axes(small_diagram, tmp_path, model_points):
     fig, ax = rj.plot_spectrum(one)
     assert "ω" in ax.get_xlabel()
     assert all((tmp_path / n).stat().st_size > 0 for n in ("bif.png", "plot_orbit.pdf"))
+
+
+def test_settling_period_detects_a_decaying_approach_and_not_a_torus():
+    k = np.arange(64)[:, None]
+    decaying = np.zeros((64, 8))
+    decaying[:, :4] = 1e-4 * (-1.0) ** k + 1e-5 * np.exp(-0.1 * k)  # approaching period 2
+    torus = np.zeros((64, 8))
+    torus[:, :4] = 1e-3 * np.cos(2 * np.pi * 0.2137 * k)
+    assert int(rj.settling_period(decaying)) == 2 and int(rj.stroboscopic_period(decaying)) == 0
+    assert int(rj.settling_period(torus)) == 0

@@ -1,0 +1,136 @@
+"""rotorjax benchmarks: python -m benchmarks [--quick] [--out FILE].
+
+Every measurement runs in a fresh process (so compile time and peak memory are its own);
+speeds are compared as ratios within this one run. See BENCHMARKS.md.
+"""
+
+import argparse
+import json
+import os
+import platform
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from ._worker import CHECK_OMEGAS, W9
+
+#: (workload, implementation, devices, subset of speeds or None, repeats)
+FULL_PLAN = [
+    ("W9", "smooth", 1, None, 3),
+    ("W9", "smooth", 2, None, 3),
+    ("W9", "numba", 1, None, 3),
+    ("W9", "paper", 2, 41, 1),
+    ("W9", "exact", 2, 21, 1),
+    ("W9", "scipy", 1, 3, 1),
+    ("W1", "smooth", 1, None, 3),
+    ("W1", "numba", 1, None, 3),
+    ("W1", "paper", 1, None, 3),
+    ("W1", "exact", 1, None, 3),
+]
+QUICK_PLAN = [
+    ("W9", "smooth", 1, 9, 1),
+    ("W9", "smooth", 2, 9, 1),
+    ("W9", "numba", 1, 9, 1),
+    ("W9", "exact", 1, 3, 1),
+    ("W9", "scipy", 1, 2, 1),
+]
+
+
+def _run_worker(workload, impl, devices, subset, repeats):
+    spec = dict(workload=workload, impl=impl, devices=devices, subset=subset, repeats=repeats)
+    env = dict(os.environ)
+    env["XLA_FLAGS"] = (
+        env.get("XLA_FLAGS", "") + f" --xla_force_host_platform_device_count={devices}"
+    ).strip()
+    env["JAX_PLATFORMS"] = env.get("JAX_PLATFORMS", "cpu")
+    cmd = [sys.executable, "-m", "benchmarks._worker", json.dumps(spec)]
+    out = subprocess.run(
+        cmd, capture_output=True, text=True, env=env, cwd=Path(__file__).parent.parent
+    )
+    if out.returncode != 0:
+        raise RuntimeError(f"worker {spec} failed:\n{out.stderr[-3000:]}")
+    return json.loads(out.stdout.strip().splitlines()[-1])
+
+
+def _reference():
+    """Stroboscopic positions at the check speeds: event-located exact solve, rtol 1e-12."""
+    import rotorjax as rj
+
+    ref = {}
+    for w in CHECK_OMEGAS:
+        sol = rj.simulate(
+            rj.RotorParams(), w, contact="exact", n_transient=W9["n_transient"],
+            n_record=W9["n_record"], samples_per_rev=1, rtol=1e-12, atol=1e-15, max_events=64,
+        )  # fmt: skip
+        ref[str(w)] = np.asarray(sol.poincare[:, :4])
+    return ref
+
+
+def _machine():
+    import jax
+
+    cpu = platform.processor() or ""
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                cpu = line.split(":", 1)[1].strip()
+                break
+    except OSError:
+        pass
+    return {"cpu": cpu, "cores": os.cpu_count(), "python": platform.python_version(),
+            "jax": jax.__version__, "platform": platform.platform()}  # fmt: skip
+
+
+def main(argv=None):
+    parser = argparse.ArgumentParser(prog="python -m benchmarks")
+    parser.add_argument("--quick", action="store_true", help="small subsets, one repeat (smoke)")
+    parser.add_argument("--out", default="benchmarks/results/latest.json")
+    args = parser.parse_args(argv)
+    plan = QUICK_PLAN if args.quick else FULL_PLAN
+    results = []
+    for item in plan:
+        print(f"running {item} ...", file=sys.stderr, flush=True)
+        results.append(_run_worker(*item))
+    ref = _reference()
+    for r in results:
+        errors = [np.max(np.abs(np.asarray(v) - ref[k])) for k, v in r["checks"].items()]
+        r["max_error_m"] = float(max(errors)) if errors else float("nan")
+        full = W9["n_omega"] if r["workload"] == "W9" else 1
+        r["extrapolated"] = r["n_trajectories"] < full
+        r["w_run_s"] = r["run_median_s"] * full / r["n_trajectories"]
+    base = {}
+    for r in results:
+        if r["impl"] == "numba":
+            base.setdefault(r["workload"], r["w_run_s"])
+    report = {"machine": _machine(), "results": results}
+    Path(args.out).parent.mkdir(parents=True, exist_ok=True)
+    Path(args.out).write_text(json.dumps(report, indent=1))
+    print(_table(results, base, report["machine"]))
+
+
+def _table(results, base, machine):
+    lines = [
+        f"machine: {machine['cpu']}, {machine['cores']} cores, JAX {machine['jax']}",
+        "",
+        "| work | implementation | devices | trajectories run | compile (s) | run, median (s) "
+        "| spread (s) | full-work run (s) | speed vs numba | peak memory (MB) "
+        "| max strobe error (m) |",
+        "|---|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    for r in results:
+        numba = base.get(r["workload"])
+        ratio = numba / r["w_run_s"] if numba else float("nan")
+        spread = f"{min(r['run_s']):.2f}–{max(r['run_s']):.2f}"
+        label = f"{r['w_run_s']:.1f}" + (" (extrapolated)" if r["extrapolated"] else "")
+        lines.append(
+            f"| {r['workload']} | {r['impl']} | {r['devices']} | {r['n_trajectories']} "
+            f"| {r['compile_s']:.1f} | {r['run_median_s']:.2f} | {spread} | {label} "
+            f"| {ratio:.2f}× | {r['peak_mb']:.0f} | {r['max_error_m']:.1e} |"
+        )
+    return "\n".join(lines)
+
+
+if __name__ == "__main__":
+    main()

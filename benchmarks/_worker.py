@@ -1,0 +1,135 @@
+"""One benchmark measurement, run in a fresh process: python -m benchmarks._worker SPEC_JSON.
+
+Prints one JSON line: compile and run times, peak memory and the stroboscopic samples at the
+accuracy-check speeds.
+"""
+
+import json
+import resource
+import statistics
+import sys
+import time
+
+import numpy as np
+
+W9 = dict(omega_min=100.0, omega_max=900.0, n_omega=401, n_transient=300, n_record=64, steps=256)
+#: Speeds of W9 where the response is periodic and accuracy is compared (rad/s).
+CHECK_OMEGAS = (100.0, 500.0)
+
+
+def _omegas(spec):
+    omegas = np.linspace(W9["omega_min"], W9["omega_max"], W9["n_omega"])
+    subset = spec.get("subset")
+    if subset:  # evenly spaced subset, always including the check speeds
+        picked = np.unique(np.concatenate([omegas[:: max(1, omegas.size // subset)], CHECK_OMEGAS]))
+        return picked
+    if spec["workload"] == "W1":
+        return np.array([140.0])
+    return omegas
+
+
+def _peak_mb():
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+
+
+def _jax_impl(spec, omegas):
+    import jax
+    import jax.numpy as jnp
+
+    import rotorjax as rj
+
+    params = rj.RotorParams()
+    mode = spec["impl"]
+    kwargs = dict(n_transient=W9["n_transient"], n_record=W9["n_record"], samples_per_rev=1)
+    if mode in ("smooth", "paper"):
+        kwargs.update(contact=mode, steps_per_rev=W9["steps"])
+    else:  # exact: one event-located stretch per revolution
+        kwargs.update(contact="exact", max_events=64)
+
+    def run(w):
+        sol = jax.vmap(lambda x: rj.simulate(params, x, **kwargs))(w)
+        return sol.poincare, sol.status
+
+    devices = jax.devices()
+    n_dev = len(devices)
+    pad = (-omegas.size) % n_dev
+    padded = np.concatenate([omegas, np.repeat(omegas[-1:], pad)])
+    if n_dev > 1:
+        from jax.sharding import Mesh, NamedSharding, PartitionSpec
+
+        sharding = NamedSharding(Mesh(np.array(devices), ("batch",)), PartitionSpec("batch"))
+        w = jax.device_put(jnp.asarray(padded), sharding)
+    else:
+        w = jnp.asarray(padded)
+    t0 = time.perf_counter()
+    compiled = jax.jit(run).lower(w).compile()
+    compile_s = time.perf_counter() - t0
+    times = []
+    for _ in range(spec["repeats"]):
+        t0 = time.perf_counter()
+        poincare, status = jax.block_until_ready(compiled(w))
+        times.append(time.perf_counter() - t0)
+    poincare = np.asarray(poincare)[: omegas.size]
+    return compile_s, times, poincare, int(np.sum(np.asarray(status)[: omegas.size] != 0))
+
+
+def _numba_impl(spec, omegas):
+    import rotorjax as rj
+
+    from .baselines import model_constants, numba_rk4
+
+    c = model_constants(rj.RotorParams())
+    run = numba_rk4()
+    t0 = time.perf_counter()
+    run(np.array([100.0]), c, 1, 1, 4)
+    compile_s = time.perf_counter() - t0
+    times = []
+    for _ in range(spec["repeats"]):
+        t0 = time.perf_counter()
+        poincare = run(omegas, c, W9["n_transient"], W9["n_record"], W9["steps"])
+        times.append(time.perf_counter() - t0)
+    return compile_s, times, poincare, 0
+
+
+def _scipy_impl(spec, omegas):
+    import rotorjax as rj
+
+    from .baselines import model_constants, solve_ivp_run
+
+    c = model_constants(rj.RotorParams())
+    times = []
+    for _ in range(spec["repeats"]):
+        t0 = time.perf_counter()
+        poincare = solve_ivp_run(omegas, c, W9["n_transient"], W9["n_record"])
+        times.append(time.perf_counter() - t0)
+    return 0.0, times, poincare, 0
+
+
+IMPLS = {"smooth": _jax_impl, "exact": _jax_impl, "paper": _jax_impl, "numba": _numba_impl,
+         "scipy": _scipy_impl}  # fmt: skip
+
+
+def main():
+    spec = json.loads(sys.argv[1])
+    omegas = _omegas(spec)
+    compile_s, times, poincare, failed = IMPLS[spec["impl"]](spec, omegas)
+    checks = {}
+    for w in CHECK_OMEGAS:
+        hit = np.flatnonzero(np.isclose(omegas, w))
+        if hit.size:
+            checks[str(w)] = poincare[hit[0], :, :4].tolist()
+    result = {
+        **spec,
+        "n_trajectories": int(omegas.size),
+        "compile_s": compile_s,
+        "run_s": times,
+        "run_median_s": statistics.median(times),
+        "peak_mb": _peak_mb(),
+        "failed": failed,
+        "checks": checks,
+    }
+    print(json.dumps(result))
+
+
+if __name__ == "__main__":
+    main()
