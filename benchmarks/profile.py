@@ -11,7 +11,7 @@ import jax.numpy as jnp
 import numpy as np
 
 import rotorjax as rj
-from rotorjax._solve import _update_stats, _Stats, rk4_stepper
+from rotorjax._solve import _Stats, _update_stats, rk4_stepper
 from rotorjax._vector_field import Coefficients, penetration
 
 N_TRAJ, N_STEPS = 401, 2000

@@ -132,8 +132,9 @@ def _stage_forces(k_h, k_c, chi, share):
     c_mid = rub_coefficient(chi)
 
     def low(p):
-        p = jnp.maximum(p, 0.0)
-        return c_low * k_h * p * jnp.sqrt(p)
+        # p^{3/2} as p √p, with the √ kept off 0 so that the gradient at p = 0 is 0, not NaN.
+        positive = p > 0
+        return jnp.where(positive, c_low * k_h * p * jnp.sqrt(jnp.where(positive, p, 1.0)), 0.0)
 
     def mid(p):
         return c_mid * k_c * p
