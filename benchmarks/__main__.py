@@ -24,10 +24,16 @@ FULL_PLAN = [
     ("W9", "paper", 2, 41, 1),
     ("W9", "exact", 2, 21, 1),
     ("W9", "scipy", 1, 3, 1),
+    ("Wgrid", "smooth", 2, 802, 1),
     ("W1", "smooth", 1, None, 3),
     ("W1", "numba", 1, None, 3),
     ("W1", "paper", 1, None, 3),
     ("W1", "exact", 1, None, 3),
+]
+GPU_PLAN = [
+    ("W9", "smooth", 1, None, 3),
+    ("W9", "exact", 1, None, 1),
+    ("Wgrid", "smooth", 1, None, 2),
 ]
 QUICK_PLAN = [
     ("W9", "smooth", 1, 9, 1),
@@ -44,7 +50,8 @@ def _run_worker(workload, impl, devices, subset, repeats):
     env["XLA_FLAGS"] = (
         env.get("XLA_FLAGS", "") + f" --xla_force_host_platform_device_count={devices}"
     ).strip()
-    env["JAX_PLATFORMS"] = env.get("JAX_PLATFORMS", "cpu")
+    if devices > 1:  # forced host devices only make sense on the CPU
+        env["JAX_PLATFORMS"] = "cpu"
     cmd = [sys.executable, "-m", "benchmarks._worker", json.dumps(spec)]
     out = subprocess.run(
         cmd, capture_output=True, text=True, env=env, cwd=Path(__file__).parent.parent
@@ -64,7 +71,7 @@ def _reference():
             rj.RotorParams(), w, contact="exact", n_transient=W9["n_transient"],
             n_record=W9["n_record"], samples_per_rev=1, rtol=1e-12, atol=1e-15, max_events=64,
         )  # fmt: skip
-        ref[str(w)] = np.asarray(sol.poincare[:, :4])
+        ref[str(w)] = np.asarray(sol.poincare[:, 1])
     return ref
 
 
@@ -86,9 +93,10 @@ def _machine():
 def main(argv=None):
     parser = argparse.ArgumentParser(prog="python -m benchmarks")
     parser.add_argument("--quick", action="store_true", help="small subsets, one repeat (smoke)")
+    parser.add_argument("--gpu", action="store_true", help="W9 and Wgrid on the default device")
     parser.add_argument("--out", default="benchmarks/results/latest.json")
     args = parser.parse_args(argv)
-    plan = QUICK_PLAN if args.quick else FULL_PLAN
+    plan = QUICK_PLAN if args.quick else GPU_PLAN if args.gpu else FULL_PLAN
     results = []
     for item in plan:
         print(f"running {item} ...", file=sys.stderr, flush=True)
@@ -97,7 +105,7 @@ def main(argv=None):
     for r in results:
         errors = [np.max(np.abs(np.asarray(v) - ref[k])) for k, v in r["checks"].items()]
         r["max_error_m"] = float(max(errors)) if errors else float("nan")
-        full = W9["n_omega"] if r["workload"] == "W9" else 1
+        full = {"W9": W9["n_omega"], "W1": 1, "Wgrid": 20_000}[r["workload"]]
         r["extrapolated"] = r["n_trajectories"] < full
         r["w_run_s"] = r["run_median_s"] * full / r["n_trajectories"]
     base = {}

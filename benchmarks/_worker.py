@@ -13,6 +13,11 @@ import time
 import numpy as np
 
 W9 = dict(omega_min=100.0, omega_max=900.0, n_omega=401, n_transient=300, n_record=64, steps=256)
+#: Wgrid: omega x beta x E1=E2 x k_s, 25 x 4 x 10 x 20 = 20,000 trajectories at W9's settings.
+WGRID = dict(
+    omega=np.linspace(100.0, 900.0, 25), beta=np.linspace(0.0, 0.6, 4),
+    E_coating=np.geomspace(1e9, 210e9, 10), k_s=np.geomspace(2e6, 200e6, 20),
+)  # fmt: skip
 #: Speeds of W9 where the response is periodic and accuracy is compared (rad/s).
 CHECK_OMEGAS = (100.0, 500.0)
 
@@ -20,11 +25,15 @@ CHECK_OMEGAS = (100.0, 500.0)
 def _omegas(spec):
     omegas = np.linspace(W9["omega_min"], W9["omega_max"], W9["n_omega"])
     subset = spec.get("subset")
-    if subset:  # evenly spaced subset, always including the check speeds
+    if subset and spec["workload"] == "W9":  # evenly spaced subset, with the check speeds
         picked = np.unique(np.concatenate([omegas[:: max(1, omegas.size // subset)], CHECK_OMEGAS]))
         return picked
     if spec["workload"] == "W1":
         return np.array([140.0])
+    if spec["workload"] == "Wgrid":
+        mesh = np.meshgrid(*WGRID.values(), indexing="ij")
+        points = np.stack([m.ravel() for m in mesh], axis=1)  # (20000, 4)
+        return points[: spec["subset"]] if spec.get("subset") else points
     return omegas
 
 
@@ -46,14 +55,20 @@ def _jax_impl(spec, omegas):
     else:  # exact: one event-located stretch per revolution
         kwargs.update(contact="exact", max_events=64)
 
+    def one(x):
+        if x.ndim == 0:
+            return rj.simulate(params, x, **kwargs)
+        p = rj.with_field(rj.with_field(params, "beta", x[1]), "k_s", x[3])
+        return rj.simulate(rj.with_coating_modulus(p, x[2]), x[0], **kwargs)
+
     def run(w):
-        sol = jax.vmap(lambda x: rj.simulate(params, x, **kwargs))(w)
-        return sol.poincare, sol.status
+        sol = jax.vmap(one)(w)
+        return sol.poincare[..., 1], sol.status
 
     devices = jax.devices()
     n_dev = len(devices)
     pad = (-omegas.size) % n_dev
-    padded = np.concatenate([omegas, np.repeat(omegas[-1:], pad)])
+    padded = np.concatenate([omegas, np.repeat(omegas[-1:], pad, axis=0)])
     if n_dev > 1:
         from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
@@ -69,8 +84,8 @@ def _jax_impl(spec, omegas):
         t0 = time.perf_counter()
         poincare, status = jax.block_until_ready(compiled(w))
         times.append(time.perf_counter() - t0)
-    poincare = np.asarray(poincare)[: omegas.size]
-    return compile_s, times, poincare, int(np.sum(np.asarray(status)[: omegas.size] != 0))
+    poincare = np.asarray(poincare)[: len(omegas)]
+    return compile_s, times, poincare, int(np.sum(np.asarray(status)[: len(omegas)] != 0))
 
 
 def _numba_impl(spec, omegas):
@@ -114,13 +129,15 @@ def main():
     omegas = _omegas(spec)
     compile_s, times, poincare, failed = IMPLS[spec["impl"]](spec, omegas)
     checks = {}
-    for w in CHECK_OMEGAS:
-        hit = np.flatnonzero(np.isclose(omegas, w))
-        if hit.size:
-            checks[str(w)] = poincare[hit[0], :, :4].tolist()
+    if spec["workload"] == "W9":
+        strobe_y1 = poincare if poincare.ndim == 2 else poincare[..., 1]
+        for w in CHECK_OMEGAS:
+            hit = np.flatnonzero(np.isclose(omegas, w))
+            if hit.size:
+                checks[str(w)] = strobe_y1[hit[0]].tolist()
     result = {
         **spec,
-        "n_trajectories": int(omegas.size),
+        "n_trajectories": len(omegas),
         "compile_s": compile_s,
         "run_s": times,
         "run_median_s": statistics.median(times),

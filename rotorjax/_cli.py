@@ -194,6 +194,13 @@ def _cmd_first_rub(args):
         print(f"first rub at {speed:g} rad/s (beta = {args.beta:g})")
 
 
+def _cmd_reproduce(args):
+    from ._reproduce import reproduce
+
+    summary = reproduce(args.figures, out=args.out, quick=args.quick)
+    print(json.dumps(summary, indent=None if args.json else 1))
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="rotorjax", description="Rotor-casing system under axial load and radial rub."
@@ -234,6 +241,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--omega-max", type=float, default=160.0)
     p.add_argument("--step", type=float, default=1.0)
     p.set_defaults(func=_cmd_first_rub)
+
+    p = sub.add_parser("reproduce", help="rerun the paper's figures (studies/)")
+    p.add_argument("figures", nargs="*", help="figure numbers, e.g. 9 11 (default: all)")
+    p.add_argument("--quick", action="store_true", help="coarse grids, short runs")
+    p.add_argument("--out", default="studies/out", help="output folder")
+    p.add_argument("--json", action="store_true", help="compact JSON")
+    p.set_defaults(func=_cmd_reproduce)
     return parser
 
 

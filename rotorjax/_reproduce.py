@@ -1,0 +1,245 @@
+"""The paper's figures as rerunnable studies (Figs. 8–15), each in quick or full mode.
+
+Each study writes `figNN*.png` and its data (`.nc` or `.json`) to an output folder and
+returns a dict of the numbers REPRODUCTION.md quotes.
+"""
+
+import json
+from pathlib import Path
+
+import numpy as np
+
+from ._bifurcation import bifurcation
+from ._grid import first_rub_speed
+from ._params import RotorParams, with_coating_modulus
+from ._solve import Solution, simulate
+
+
+def last_revolutions(sol: Solution, n: int) -> Solution:
+    """The solution with its samples cut to the last `n` recorded revolutions."""
+    import equinox as eqx
+
+    per_rev = sol.ys.shape[-2] // sol.poincare.shape[-2]
+    keep = min(n, sol.poincare.shape[-2]) * per_rev
+    return eqx.tree_at(lambda s: (s.ts, s.ys), sol, (sol.ts[..., -keep:], sol.ys[..., -keep:, :]))
+
+BETA_LOADED = 0.5
+SOFT_COATINGS = (10e9, 1e9)  # Pa, Fig. 12
+FIG13_MODULI = (210e9, 10e9, 1e9)  # Pa
+SUPPORT_STIFFNESSES = (2e6, 200e6)  # N/m, Figs. 14–15
+
+
+def _plt():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def _diagram_settings(quick, omega_min=100.0, omega_max=900.0, n_full=401):
+    if quick:
+        return dict(
+            values=np.linspace(omega_min, omega_max, 6), n_transient=20, n_record=8,
+            samples_per_rev=64, n_lyapunov=10, batch_size=None,
+        )  # fmt: skip
+    return dict(values=np.linspace(omega_min, omega_max, n_full), batch_size=32)
+
+
+def _diagram(params, out, stem, title, quick, **range_kwargs):
+    from ._plots import plot_bifurcation
+
+    settings = _diagram_settings(quick, **range_kwargs)
+    values = settings.pop("values")
+    ds = bifurcation(params, values, **settings)
+    ds.to_netcdf(out / f"{stem}.nc", engine="h5netcdf")
+    fig, ax = plot_bifurcation(ds, color_by="motion")
+    ax.set_title(title)
+    fig.savefig(out / f"{stem}.png", dpi=110)
+    _plt().close(fig)
+    names = ds.motion.attrs["flag_meanings"].split()
+    counts = np.bincount(ds.motion.values.ravel(), minlength=len(names))
+    return {
+        "motion_counts": {n: int(c) for n, c in zip(names, counts, strict=True) if c},
+        "converged_share": float(ds.converged.mean()),
+        "first_contact_omega": _first(ds.omega.values, ds.max_penetration.values[:, 0] > 0),
+    }
+
+
+def _first(values, mask):
+    return float(values[mask].min()) if mask.any() else None
+
+
+def fig08(out, quick=False):
+    """k_eq and α against β in [0, 0.5] (Eq. 16)."""
+    import jax
+
+    from ._params import with_field
+
+    betas = np.linspace(0.0, 0.5, 11 if quick else 101)
+    params = jax.vmap(lambda b: with_field(RotorParams(), "beta", b))(betas)
+    k_eq, alpha = np.asarray(params.k_eq), np.asarray(params.alpha)
+    plt = _plt()
+    fig, (a, b) = plt.subplots(1, 2, figsize=(8, 3.2), constrained_layout=True)
+    a.plot(betas, k_eq / 1e6)
+    a.set(xlabel="β = N/P0", ylabel="k_eq (MN/m)", title="(a) linear stiffness")
+    b.plot(betas, alpha / 1e10)
+    b.set(xlabel="β = N/P0", ylabel="α (10¹⁰ N/m³)", title="(b) cubic stiffness")
+    fig.savefig(out / "fig08.png", dpi=110)
+    plt.close(fig)
+    data = {"beta": betas.tolist(), "k_eq": k_eq.tolist(), "alpha": alpha.tolist()}
+    (out / "fig08.json").write_text(json.dumps(data))
+    return {
+        "k_eq_decreasing": bool(np.all(np.diff(k_eq) < 0)),
+        "alpha_increasing": bool(np.all(np.diff(alpha) > 0)),
+        "k_eq_ratio": float(k_eq[-1] / k_eq[0]),
+        "alpha_ratio": float(alpha[-1] / alpha[0]),
+    }
+
+
+def fig09(out, quick=False):
+    """Bifurcation diagrams 100–900 rad/s without (a) and with (b) axial load N = 0.5 P0."""
+    return {
+        "a": _diagram(RotorParams(), out, "fig09a", "(a) β = 0", quick),
+        "b": _diagram(RotorParams(beta=BETA_LOADED), out, "fig09b", "(b) β = 0.5", quick),
+    }
+
+
+def fig10(out, quick=False):
+    """Refined diagrams over 100–200 rad/s, without and with axial load."""
+    kw = dict(omega_min=100.0, omega_max=200.0, n_full=201)
+    return {
+        "a": _diagram(RotorParams(), out, "fig10a", "(a) β = 0", quick, **kw),
+        "b": _diagram(RotorParams(beta=BETA_LOADED), out, "fig10b", "(b) β = 0.5", quick, **kw),
+    }
+
+
+def _first_rub_views(cases, out, stem, quick):
+    """First-rub speed of each (label, params, omegas) case, then its orbit and waveform."""
+    from ._analysis import rub_form
+    from ._plots import plot_orbit, plot_waveform
+
+    plt = _plt()
+    fig, axes = plt.subplots(2, len(cases), figsize=(4.2 * len(cases), 7), constrained_layout=True)
+    result = {}
+    kwargs = dict(n_transient=30, n_record=4, samples_per_rev=64) if quick else {}
+    for col, (label, params, omegas) in enumerate(cases):
+        speed, _ = first_rub_speed(params, omegas, **kwargs)
+        if np.isnan(speed):
+            result[label] = {"first_rub_omega": None}
+            continue
+        sol = simulate(params, speed, **kwargs)
+        tail = last_revolutions(sol, 8)
+        plot_orbit(tail, params, ax=axes[0, col])
+        axes[0, col].set_title(f"{label}: ω = {speed:g} rad/s")
+        plot_waveform(tail, params, axes=[axes[1, col], axes[1, col]])
+        axes[1, col].set_ylabel("y1 and δ (mm)")
+        result[label] = {
+            "first_rub_omega": speed,
+            "rub_form": rub_form(sol),
+            "contact_fraction": float(sol.contact_fraction),
+            "max_penetration_m": float(sol.max_penetration),
+            "max_normal_force_N": float(sol.max_normal_force),
+        }
+    fig.savefig(out / f"{stem}.png", dpi=110)
+    plt.close(fig)
+    (out / f"{stem}.json").write_text(json.dumps(result, indent=1))
+    return result
+
+
+def fig11(out, quick=False):
+    """First rub without and with axial load: speed, orbit, waveform and rub form."""
+    cases = [
+        ("beta=0", RotorParams(), np.arange(134.0, 146.0)),
+        ("beta=0.5", RotorParams(beta=BETA_LOADED), np.arange(95.0, 107.0)),
+    ]
+    return _first_rub_views(cases, out, "fig11", quick)
+
+
+def fig12(out, quick=False):
+    """β = 0.5 with soft coatings (10 and 1 GPa), under both k_h conventions (SPEC §2.1)."""
+    result = {}
+    for convention in ("internal", "external"):
+        for E in SOFT_COATINGS:
+            params = with_coating_modulus(RotorParams(beta=BETA_LOADED, k_h_convention=convention), E)
+            stem = f"fig12_{convention}_{E / 1e9:g}GPa"
+            title = f"β = 0.5, E1 = E2 = {E / 1e9:g} GPa, k_h {convention}"
+            result[stem] = _diagram(params, out, stem, title, quick, omega_max=500.0, n_full=201)
+    return result
+
+
+def fig13(out, quick=False):
+    """Whirl orbits at ω = 148 rad/s, β = 0.5, for 210, 10 and 1 GPa, both conventions."""
+    from ._analysis import rub_form
+    from ._plots import plot_orbit
+
+    plt = _plt()
+    kwargs = dict(n_transient=30, n_record=4, samples_per_rev=64) if quick else {}
+    fig, axes = plt.subplots(2, 3, figsize=(12, 8), constrained_layout=True)
+    result = {}
+    for row, convention in enumerate(("internal", "external")):
+        for col, E in enumerate(FIG13_MODULI):
+            params = with_coating_modulus(RotorParams(beta=BETA_LOADED, k_h_convention=convention), E)
+            sol = simulate(params, 148.0, **kwargs)
+            plot_orbit(last_revolutions(sol, 16), params, ax=axes[row, col])
+            axes[row, col].set_title(f"{E / 1e9:g} GPa, k_h {convention}")
+            amplitude = np.hypot(np.asarray(sol.ys[:, 0]), np.asarray(sol.ys[:, 1]))
+            result[f"{convention}_{E / 1e9:g}GPa"] = {
+                "rub_form": rub_form(sol),
+                "max_radius_m": float(amplitude.max()),
+                "contact_fraction": float(sol.contact_fraction),
+                "k_h": float(params.k_h),
+            }
+    fig.savefig(out / "fig13.png", dpi=110)
+    plt.close(fig)
+    (out / "fig13.json").write_text(json.dumps(result, indent=1))
+    return result
+
+
+def fig14(out, quick=False):
+    """Bifurcation diagrams at β = 0.5 for k_s = 2 and 200 MN/m."""
+    return {
+        f"k_s={k / 1e6:g}MN/m": _diagram(
+            RotorParams(beta=BETA_LOADED, k_s=k), out, f"fig14_{k / 1e6:g}MNm",
+            f"β = 0.5, k_s = {k / 1e6:g} MN/m", quick,
+        )  # fmt: skip
+        for k in SUPPORT_STIFFNESSES
+    }
+
+
+def fig15(out, quick=False):
+    """First rub at β = 0.5 for k_s = 2 and 200 MN/m."""
+    cases = [
+        (f"k_s={k / 1e6:g}MN/m", RotorParams(beta=BETA_LOADED, k_s=k), np.arange(95.0, 107.0))
+        for k in SUPPORT_STIFFNESSES
+    ]
+    return _first_rub_views(cases, out, "fig15", quick)
+
+
+STUDIES = {"8": fig08, "9": fig09, "10": fig10, "11": fig11, "12": fig12, "13": fig13,
+           "14": fig14, "15": fig15}  # fmt: skip
+
+
+def reproduce(figures=None, out="studies/out", quick=False) -> dict:
+    """Run the studies for `figures` (e.g. ["9", "11"]; default all) into `out`."""
+    figures = list(STUDIES) if not figures else [str(f).removeprefix("fig") for f in figures]
+    unknown = [f for f in figures if f not in STUDIES]
+    if unknown:
+        raise ValueError(f"unknown figure(s) {unknown}: choose from {', '.join(STUDIES)}")
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    summary = {f"fig{f}": STUDIES[f](out, quick=quick) for f in figures}
+    (out / f"summary{'_quick' if quick else ''}.json").write_text(json.dumps(summary, indent=1))
+    return summary
+
+
+def study_main(figure: str, argv=None) -> None:
+    """Command line of one study script: `python studies/figNN.py [--quick] [--out DIR]`."""
+    import argparse
+
+    parser = argparse.ArgumentParser(description=STUDIES[figure].__doc__)
+    parser.add_argument("--quick", action="store_true", help="coarse grid, short runs")
+    parser.add_argument("--out", default="studies/out", help="folder for the PNG and data")
+    args = parser.parse_args(argv)
+    print(json.dumps(reproduce([figure], out=args.out, quick=args.quick), indent=1))
