@@ -84,29 +84,34 @@ def chaos_threshold(omega: ArrayLike, n_rev: int) -> Float[Array, "*batch"]:
     return CHAOS_RESOLUTIONS * jnp.asarray(omega) / (2 * jnp.pi * n_rev)
 
 
-#: A window whose n-revolution gaps shrink by this factor, ending below SETTLING_ATOL (m),
-#: is still settling onto a period-n orbit.
-SETTLING_FACTOR, SETTLING_ATOL = 10.0, 1e-5
+#: A window whose n-revolution gaps decay exponentially (log-gap against revolution correlates
+#: below SETTLING_CORRELATION), by at least SETTLING_FACTOR over the window, and end below
+#: SETTLING_ATOL (m), is still settling onto a period-n orbit.
+SETTLING_FACTOR, SETTLING_CORRELATION, SETTLING_ATOL = 2.0, -0.95, 1e-4
 
 
 def settling_period(
     poincare: Float[ArrayLike, "*batch n_samples 8"], *, max_period: int = MAX_PERIOD
 ) -> Int[Array, "*batch"]:
-    """Smallest n whose gaps |P_{k+n} − P_k| (displacements) shrink by `SETTLING_FACTOR` from
-    the first to the last quarter of the window and end below `SETTLING_ATOL`, else 0.
+    """Smallest n whose gaps |P_{k+n} − P_k| (displacements) decay exponentially over the
+    window (see `SETTLING_FACTOR`, `SETTLING_CORRELATION`, `SETTLING_ATOL`), else 0.
 
     Light damping makes 300 revolutions too short at high speed; such a response is settling
-    onto a period-n orbit, not quasi-periodic.
+    onto a period-n orbit, not quasi-periodic. On a torus the gaps do not trend.
     """
     samples = jnp.asarray(poincare)[..., :4]
     n_samples = samples.shape[-2]
     found = []
     for n in range(1, min(max_period, n_samples // 4) + 1):
         gaps = jnp.max(jnp.abs(samples[..., n:, :] - samples[..., :-n, :]), axis=-1)
-        quarter = max(gaps.shape[-1] // 4, 1)
-        early = jnp.median(gaps[..., :quarter], axis=-1)
-        late = jnp.max(gaps[..., -quarter:], axis=-1)
-        found.append((late * SETTLING_FACTOR <= early) & (late <= SETTLING_ATOL))
+        log_gap = jnp.log(gaps + 1e-300)
+        k = jnp.arange(gaps.shape[-1], dtype=float)
+        k_c = k - k.mean()
+        g_c = log_gap - log_gap.mean(axis=-1, keepdims=True)
+        slope = jnp.sum(k_c * g_c, axis=-1) / jnp.sum(k_c**2)
+        corr = jnp.sum(k_c * g_c, axis=-1) / jnp.sqrt(jnp.sum(k_c**2) * jnp.sum(g_c**2, axis=-1))
+        decays = -slope * (k[-1] - k[0]) >= jnp.log(SETTLING_FACTOR)
+        found.append(decays & (corr <= SETTLING_CORRELATION) & (gaps[..., -1] <= SETTLING_ATOL))
     if not found:
         return jnp.zeros(samples.shape[:-2], dtype=int)
     ok = jnp.stack(found, axis=-1)

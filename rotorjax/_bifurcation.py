@@ -192,7 +192,8 @@ def bifurcation(
         if omega is None:
             raise ValueError(f"sweeping {parameter!r} needs a fixed omega (rad/s)")
         axes = {"omega": [omega], parameter: values}
-    values_np = check_axes(params, axes)[parameter]
+    steps = steps_per_rev or samples_per_rev
+    values_np = check_axes(params, axes, rk4_steps=steps)[parameter]
     y0s = (
         initial_states(ics, float(np.max(params.delta0))) if np.ndim(ics) == 0 else jnp.asarray(ics)
     )

@@ -9,7 +9,7 @@ import xarray as xr
 from jaxtyping import ArrayLike
 
 from ._params import NUMERIC_FIELDS, RotorParams, with_field
-from ._solve import STATUS_NAMES, simulate
+from ._solve import STATUS_NAMES, _check_rk4_stability, simulate
 from ._vector_field import STATE_NAMES
 
 #: Axis names a grid accepts besides the numeric `RotorParams` fields.
@@ -18,8 +18,13 @@ SPECIAL_AXES = ("omega", "E_coating")
 _UNITS = {"omega": "rad/s", "E_coating": "Pa", "k_s": "N/m", "beta": "1", "E1": "Pa", "E2": "Pa"}
 
 
-def check_axes(params: RotorParams, axes: Mapping[str, ArrayLike]) -> dict[str, np.ndarray]:
-    """Validate grid axes before any compute; returns them as 1-D float arrays."""
+def check_axes(
+    params: RotorParams, axes: Mapping[str, ArrayLike], *, rk4_steps: int | None = None
+) -> dict[str, np.ndarray]:
+    """Validate grid axes before any compute; returns them as 1-D float arrays.
+
+    With `rk4_steps` (fixed steps per revolution) it also refuses a grid whose stiffest
+    point would make fixed-step RK4 unstable."""
     if "omega" not in axes:
         raise ValueError("a grid needs an 'omega' axis (rad/s)")
     allowed = SPECIAL_AXES + NUMERIC_FIELDS
@@ -46,8 +51,19 @@ def check_axes(params: RotorParams, axes: Mapping[str, ArrayLike]) -> dict[str, 
         elif name != "omega":
             changes[name] = array
     if changes:
-        params.replace(**changes)
+        params = params.replace(**changes)
+    if rk4_steps is not None:
+        _check_rk4_stability(params, checked["omega"], rk4_steps)
     return checked
+
+
+def fixed_rk4_steps(simulate_kwargs) -> int | None:
+    """Fixed RK4 steps per revolution that `simulate(**simulate_kwargs)` will take, or None."""
+    contact = simulate_kwargs.get("contact", "smooth")
+    if simulate_kwargs.get("adaptive", False) or contact == "exact":
+        return None
+    spr = simulate_kwargs.get("samples_per_rev", 256)
+    return simulate_kwargs.get("steps_per_rev") or spr
 
 
 def _set_all(params, names, values):
@@ -71,7 +87,7 @@ def grid(
     revolution, state) and `ys` (..., sample, state). A failed point is marked in `status`
     and does not affect the others.
     """
-    checked = check_axes(params, axes)
+    checked = check_axes(params, axes, rk4_steps=fixed_rk4_steps(simulate_kwargs))
     names = list(checked)
     shape = tuple(len(checked[n]) for n in names)
     mesh = np.meshgrid(*(checked[n] for n in names), indexing="ij")

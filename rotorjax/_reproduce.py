@@ -23,6 +23,7 @@ def last_revolutions(sol: Solution, n: int) -> Solution:
     keep = min(n, sol.poincare.shape[-2]) * per_rev
     return eqx.tree_at(lambda s: (s.ts, s.ys), sol, (sol.ts[..., -keep:], sol.ys[..., -keep:, :]))
 
+
 BETA_LOADED = 0.5
 SOFT_COATINGS = (10e9, 1e9)  # Pa, Fig. 12
 FIG13_MODULI = (210e9, 10e9, 1e9)  # Pa
@@ -42,7 +43,7 @@ def _diagram_settings(quick, omega_min=100.0, omega_max=900.0, n_full=401):
     if quick:
         return dict(
             values=np.linspace(omega_min, omega_max, 6), n_transient=20, n_record=8,
-            samples_per_rev=64, n_lyapunov=10, batch_size=None,
+            samples_per_rev=128, n_lyapunov=10, batch_size=None,
         )  # fmt: skip
     return dict(values=np.linspace(omega_min, omega_max, n_full), batch_size=32)
 
@@ -123,7 +124,8 @@ def _first_rub_views(cases, out, stem, quick):
     plt = _plt()
     fig, axes = plt.subplots(2, len(cases), figsize=(4.2 * len(cases), 7), constrained_layout=True)
     result = {}
-    kwargs = dict(n_transient=30, n_record=4, samples_per_rev=64) if quick else {}
+    # 256 steps per revolution even when quick: k_s = 200 MN/m needs at least 105.
+    kwargs = dict(n_transient=30, n_record=2) if quick else {}
     for col, (label, params, omegas) in enumerate(cases):
         speed, _ = first_rub_speed(params, omegas, **kwargs)
         if np.isnan(speed):
@@ -162,7 +164,9 @@ def fig12(out, quick=False):
     result = {}
     for convention in ("internal", "external"):
         for E in SOFT_COATINGS:
-            params = with_coating_modulus(RotorParams(beta=BETA_LOADED, k_h_convention=convention), E)
+            params = with_coating_modulus(
+                RotorParams(beta=BETA_LOADED, k_h_convention=convention), E
+            )
             stem = f"fig12_{convention}_{E / 1e9:g}GPa"
             title = f"β = 0.5, E1 = E2 = {E / 1e9:g} GPa, k_h {convention}"
             result[stem] = _diagram(params, out, stem, title, quick, omega_max=500.0, n_full=201)
@@ -180,7 +184,9 @@ def fig13(out, quick=False):
     result = {}
     for row, convention in enumerate(("internal", "external")):
         for col, E in enumerate(FIG13_MODULI):
-            params = with_coating_modulus(RotorParams(beta=BETA_LOADED, k_h_convention=convention), E)
+            params = with_coating_modulus(
+                RotorParams(beta=BETA_LOADED, k_h_convention=convention), E
+            )
             sol = simulate(params, 148.0, **kwargs)
             plot_orbit(last_revolutions(sol, 16), params, ax=axes[row, col])
             axes[row, col].set_title(f"{E / 1e9:g} GPa, k_h {convention}")
@@ -201,9 +207,12 @@ def fig14(out, quick=False):
     """Bifurcation diagrams at β = 0.5 for k_s = 2 and 200 MN/m."""
     return {
         f"k_s={k / 1e6:g}MN/m": _diagram(
-            RotorParams(beta=BETA_LOADED, k_s=k), out, f"fig14_{k / 1e6:g}MNm",
-            f"β = 0.5, k_s = {k / 1e6:g} MN/m", quick,
-        )  # fmt: skip
+            RotorParams(beta=BETA_LOADED, k_s=k),
+            out,
+            f"fig14_{k / 1e6:g}MNm",
+            f"β = 0.5, k_s = {k / 1e6:g} MN/m",
+            quick,
+        )
         for k in SUPPORT_STIFFNESSES
     }
 

@@ -491,6 +491,33 @@ def _simulate(params: RotorParams, omega, y0, cfg: SolverConfig) -> Solution:
     )
 
 
+#: |λ dt| below which fixed-step RK4 is stable for the stiffest mode (the bound is 2.78).
+RK4_STABLE_STEP = 2.5
+
+
+def min_steps_per_rev(params: RotorParams, omega: ArrayLike) -> int:
+    """Fewest fixed RK4 steps per revolution that keep the stiffest mode, the casing on its
+    support and the contact, √((k_s + k_c)/m2), inside RK4's stability region."""
+    stiffest = np.max(
+        np.sqrt((np.asarray(params.k_s) + np.asarray(params.k_c)) / np.asarray(params.m2))
+    )
+    return int(np.ceil(2 * np.pi * stiffest / (RK4_STABLE_STEP * np.min(np.asarray(omega)))))
+
+
+def _check_rk4_stability(params, omega, steps_per_rev):
+    leaves = (omega, params.k_s, params.k_c, params.m2)
+    if any(isinstance(x, jax.core.Tracer) for x in leaves):
+        return
+    needed = min_steps_per_rev(params, omega)
+    if steps_per_rev < needed:
+        omega_min, k_s_max = np.min(np.asarray(omega)), np.max(np.asarray(params.k_s))
+        raise ValueError(
+            f"steps_per_rev = {steps_per_rev} is too few for fixed-step RK4 at omega = "
+            f"{omega_min:g} rad/s with k_s = {k_s_max:g} N/m: must be >= {needed} "
+            "(or use adaptive=True / contact='exact')"
+        )
+
+
 def simulate(
     params: RotorParams,
     omega: ArrayLike,
@@ -542,6 +569,8 @@ def simulate(
         raise ValueError(
             f"omega = {np.asarray(omega).tolist()!r} is not allowed: must be > 0 rad/s"
         )
+    if contact in ("smooth", "paper", "smooth_then_exact") and not adaptive:
+        _check_rk4_stability(params, omega, steps_per_rev)
     y0 = jnp.zeros(8) if y0 is None else jnp.asarray(y0, dtype=float)
     if y0.shape[-1:] != (8,):
         raise ValueError(

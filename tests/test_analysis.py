@@ -262,3 +262,11 @@ def test_settling_period_detects_a_decaying_approach_and_not_a_torus():
     torus[:, :4] = 1e-3 * np.cos(2 * np.pi * 0.2137 * k)
     assert int(rj.settling_period(decaying)) == 2 and int(rj.stroboscopic_period(decaying)) == 0
     assert int(rj.settling_period(torus)) == 0
+
+
+def test_settling_period_catches_a_slow_no_rub_approach():
+    # 600 rad/s without rub: 300 revolutions are ~7 decay times of 2m1/c_eq, not enough.
+    sol = rj.simulate(rj.RotorParams(), 600.0, n_transient=300, n_record=64, samples_per_rev=256)
+    assert sol.max_penetration < 0
+    assert int(rj.stroboscopic_period(sol.poincare)) == 0
+    assert int(rj.settling_period(sol.poincare)) == 1

@@ -193,11 +193,13 @@ SMALL = dict(n_transient=20, n_record=2, samples_per_rev=64)
 
 def test_vmapped_grid_equals_single_runs():
     omegas, k_s = [120.0, 139.0, 150.0], [2e6, 200e6]
-    ds = rj.grid(rj.RotorParams(), {"omega": omegas, "k_s": k_s}, **SMALL)
+    settings = {**SMALL, "samples_per_rev": 128}  # k_s = 200 MN/m needs >= 87 RK4 steps
+    ds = rj.grid(rj.RotorParams(), {"omega": omegas, "k_s": k_s}, **settings)
     assert ds.poincare.dims == ("omega", "k_s", "revolution", "state")
+    assert np.all(ds.status == 0)
     for w in omegas:
         for k in k_s:
-            single = rj.simulate(rj.RotorParams(k_s=k), w, **SMALL)
+            single = rj.simulate(rj.RotorParams(k_s=k), w, **settings)
             point = ds.sel(omega=w, k_s=k)
             np.testing.assert_allclose(point.poincare, single.poincare, rtol=1e-9, atol=1e-15)
             np.testing.assert_allclose(point.max_penetration, single.max_penetration, rtol=1e-9)
@@ -211,11 +213,17 @@ def test_vmap_over_initial_states():
 
 
 def test_failed_grid_point_is_reported_and_others_complete():
-    # k_s = 1e13 N/m makes fixed-step RK4 unstable at 64 steps per revolution.
-    ds = rj.grid(rj.RotorParams(), {"omega": [120.0], "k_s": [20e6, 1e13, 2e6]}, **SMALL)
-    status = ds.status.values[0]
-    assert list(status) == [0, rj.STATUS_NAMES.index("nonfinite_state"), 0]
-    assert np.all(np.isfinite(ds.poincare.values[0, [0, 2]]))
+    # One contact change per quarter revolution at most: the rubbing point (150 rad/s) fails,
+    # the points that never touch complete.
+    settings = dict(n_transient=4, n_record=2, samples_per_rev=4, contact="exact", max_events=1)
+    ds = rj.grid(rj.RotorParams(), {"omega": [100.0, 150.0, 90.0]}, **settings)
+    assert list(ds.status.values) == [0, rj.STATUS_NAMES.index("too_many_contact_changes"), 0]
+    assert np.all(np.isfinite(ds.poincare.values[[0, 2]]))
+
+
+def test_unstable_fixed_step_grid_is_refused_before_compute():
+    with pytest.raises(ValueError, match="too few for fixed-step RK4"):
+        rj.grid(rj.RotorParams(), {"omega": [120.0], "k_s": [20e6, 1e13]}, **SMALL)
 
 
 def test_exact_mode_reports_max_steps_per_point():
@@ -276,3 +284,11 @@ def test_grid_rejects_bad_axes_before_compute():
         rj.grid(rj.RotorParams(), {"omega": ["fast"]})
     with pytest.raises(ValueError, match=r"RotorParams\.beta"):
         rj.grid(rj.RotorParams(), {"omega": [100.0], "beta": [0.2, 1.5]})
+
+
+def test_too_few_rk4_steps_for_a_stiff_support_is_refused_before_compute():
+    params = rj.RotorParams(beta=0.5, k_s=200e6)
+    # √(203e6/11.67) = 4171 rad/s; 2π · 4171 / (2.5 · 100) = 104.8.
+    assert rj._solve.min_steps_per_rev(params, 100.0) == 105
+    with pytest.raises(ValueError, match=r"steps_per_rev = 64 is too few .* must be >= 105"):
+        rj.simulate(params, 100.0, samples_per_rev=64)

@@ -24,7 +24,9 @@ def quick_run(tmp_path_factory):
 def test_study_runs_quick_and_writes_its_files(quick_run, figure):
     out, summary = quick_run
     pngs = sorted(out.glob(f"fig{int(figure):02d}*.png"))
-    data = sorted(out.glob(f"fig{int(figure):02d}*.nc")) + sorted(out.glob(f"fig{int(figure):02d}*.json"))
+    data = sorted(out.glob(f"fig{int(figure):02d}*.nc")) + sorted(
+        out.glob(f"fig{int(figure):02d}*.json")
+    )
     assert pngs and all(p.stat().st_size > 0 for p in pngs)
     assert data
     assert f"fig{figure}" in summary
