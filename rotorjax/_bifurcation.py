@@ -295,3 +295,10 @@ def _dataset(out, parameter, values, n_ics, state, continuation, settings) -> xr
 def class_names(ds: xr.Dataset, variable: str) -> Sequence[str]:
     """The names behind the integer codes of `variable` (`rub_form`, `motion`, `status`)."""
     return ds[variable].attrs["flag_meanings"].split()
+
+
+def class_counts(ds: xr.Dataset, variable: str = "motion") -> dict[str, int]:
+    """How many points of `ds` fall in each class of `variable` (classes that occur)."""
+    names = class_names(ds, variable)
+    counts = np.bincount(ds[variable].values.ravel(), minlength=len(names))
+    return {name: int(count) for name, count in zip(names, counts, strict=True) if count}

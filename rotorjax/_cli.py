@@ -48,6 +48,16 @@ def _solver_kwargs(args):
     )  # fmt: skip
 
 
+def _emit(out: dict, as_json: bool, number_format: str = "") -> None:
+    """Print `out` as one JSON line or as aligned `key  value` lines."""
+    if as_json:
+        print(json.dumps(out))
+        return
+    width = max(len(key) for key in out)
+    for key, value in out.items():
+        print(f"{key:>{width}s}  {value:{number_format}}")
+
+
 def _cmd_info(args):
     params = _params_from(args)
     p1, p2 = params.stage_thresholds
@@ -57,11 +67,7 @@ def _cmd_info(args):
         "natural_frequency_rad_per_s": float(params.natural_frequency),
         "k_h_N_per_m1.5": float(params.k_h), "p1_m": float(p1), "p2_m": float(p2),
     }  # fmt: skip
-    if args.json:
-        print(json.dumps(info))
-    else:
-        for key, value in info.items():
-            print(f"{key:>28s}  {value:.6g}")
+    _emit(info, args.json, number_format=".6g")
 
 
 def _cmd_simulate(args):
@@ -130,7 +136,7 @@ def _cmd_bifurcation(args):
     import matplotlib
 
     matplotlib.use("Agg")
-    from ._bifurcation import bifurcation
+    from ._bifurcation import bifurcation, class_counts
     from ._plots import plot_bifurcation
 
     params = _params_from(args)
@@ -156,14 +162,8 @@ def _cmd_bifurcation(args):
         "failed": int((ds.status != 0).sum()),
     }
     if "motion" in ds:
-        names = ds.motion.attrs["flag_meanings"].split()
-        counts = np.bincount(ds.motion.values.ravel(), minlength=len(names))
-        summary["motion_counts"] = {n: int(c) for n, c in zip(names, counts, strict=True) if c}
-    if args.json:
-        print(json.dumps(summary))
-    else:
-        for key, value in summary.items():
-            print(f"{key:>14s}  {value}")
+        summary["motion_counts"] = class_counts(ds, "motion")
+    _emit(summary, args.json)
 
 
 def _check_writable(path):

@@ -9,7 +9,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ._bifurcation import bifurcation
+from ._bifurcation import bifurcation, class_counts
 from ._grid import first_rub_speed
 from ._params import RotorParams, with_coating_modulus
 from ._solve import Solution, simulate
@@ -59,10 +59,8 @@ def _diagram(params, out, stem, title, quick, **range_kwargs):
     ax.set_title(title)
     fig.savefig(out / f"{stem}.png", dpi=110)
     _plt().close(fig)
-    names = ds.motion.attrs["flag_meanings"].split()
-    counts = np.bincount(ds.motion.values.ravel(), minlength=len(names))
     return {
-        "motion_counts": {n: int(c) for n, c in zip(names, counts, strict=True) if c},
+        "motion_counts": class_counts(ds, "motion"),
         "converged_share": float(ds.converged.mean()),
         "first_contact_omega": _first(ds.omega.values, ds.max_penetration.values[:, 0] > 0),
     }
