@@ -263,7 +263,7 @@ def _adaptive_run(coeffs, omega, y0, contact, cfg):
     )
     strobes, ys, y_final = sol.ys[: cfg.n_transient], sol.ys[cfg.n_transient : -1], sol.ys[-1]
     p = jax.vmap(penetration, (0, None))(ys, coeffs.delta0)
-    stats = _Stats.start(penetration(y0, coeffs.delta0))
+    # Diagnostics from the saved points only (one per revolution in the transient).
     p_all = jax.vmap(penetration, (0, None))(sol.ys[:-1], coeffs.delta0)
     t_all = sol.ts[:-1]
     onset = (p_all[:-1] <= 0) & (p_all[1:] > 0)
