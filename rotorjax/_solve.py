@@ -197,8 +197,9 @@ def _fixed_step_solver(coeffs, omega, contact, cfg, paper):
     def field(t, y):
         return coefficient_field(t, y, coeffs, omega, contact)
 
+    # The carry is (y, n, stats, p): p = penetration(y) is kept so each step computes it once.
     def one_step(carry, record):
-        y, n, stats = carry
+        y, n, stats, p_prev = carry
         t = n * dt
         t_located = None
         y_new = rk4_step(n, y)
@@ -206,9 +207,9 @@ def _fixed_step_solver(coeffs, omega, contact, cfg, paper):
             y_new, t_located = _paper_step(
                 field, t, y, y_new, dt, coeffs.delta0, cfg.paper_tolerance, cfg.paper_max_iter
             )
-        p_prev, p_new = penetration(y, coeffs.delta0), penetration(y_new, coeffs.delta0)
+        p_new = penetration(y_new, coeffs.delta0)
         stats = _update_stats(stats, p_prev, p_new, t, t + dt, record, t_located)
-        return y_new, n + 1, stats
+        return y_new, n + 1, stats, p_new
 
     # jax.checkpoint keeps reverse-mode memory at O(revolutions + samples), not O(steps).
     @jax.checkpoint
@@ -222,14 +223,16 @@ def _fixed_step_solver(coeffs, omega, contact, cfg, paper):
         return steps, (carry[1] * dt, carry[0])
 
     def transient(y0):
-        carry = (y0, jnp.asarray(0), _Stats.start(penetration(y0, coeffs.delta0)))
-        (y, _, stats), strobes = jax.lax.scan(revolution, carry, None, length=cfg.n_transient)
+        p0 = penetration(y0, coeffs.delta0)
+        carry = (y0, jnp.asarray(0), _Stats.start(p0), p0)
+        (y, _, stats, _), strobes = jax.lax.scan(revolution, carry, None, length=cfg.n_transient)
         return y, stats, strobes
 
     def record(y, stats):
-        carry = (y, jnp.asarray(cfg.n_transient * cfg.steps_per_rev), stats.reset_window())
+        n0 = jnp.asarray(cfg.n_transient * cfg.steps_per_rev)
+        carry = (y, n0, stats.reset_window(), penetration(y, coeffs.delta0))
         length = cfg.n_record * cfg.samples_per_rev
-        (y_final, _, stats), (ts, ys) = jax.lax.scan(sample, carry, None, length=length)
+        (y_final, _, stats, _), (ts, ys) = jax.lax.scan(sample, carry, None, length=length)
         return ts, ys, y_final, stats, stats.contact_time / (cfg.n_record * period)
 
     return transient, record
