@@ -31,6 +31,9 @@ class RotorParams(eqx.Module):
     `k_h_convention` picks the Hertz stiffness of the coated contact (SPEC §2.1): `"internal"`
     (disc inside the concave casing, R* = R1 R2/(R2 − R1)), `"external"` (R* = R1 R2/(R1 + R2))
     or `"given"` (use the field `k_h_given`, N/m^1.5).
+
+    `k_eq_factor` and `alpha_factor` (default 1) scale Eq. (16)'s shaft stiffnesses; they are
+    what `rotorjax.calibrate` fits to a force–displacement curve.
     """
 
     m1: Float[Array, "*batch"] = _param(58.3613)  # disc mass, kg
@@ -54,6 +57,8 @@ class RotorParams(eqx.Module):
     beta: Float[Array, "*batch"] = _param(0.0)  # axial load ratio N/P0
     chi: Float[Array, "*batch"] = _param(_contact.CHI)  # χ of Eq. (20)
     k_h_given: Float[Array, "*batch"] = _param(np.nan)  # k_h when k_h_convention="given"
+    k_eq_factor: Float[Array, "*batch"] = _param(1.0)  # calibration multiplier on Eq. (16) k_eq
+    alpha_factor: Float[Array, "*batch"] = _param(1.0)  # calibration multiplier on Eq. (16) α
     k_h_convention: KhConvention = eqx.field(static=True, default="internal")
 
     def __check_init__(self):
@@ -83,13 +88,13 @@ class RotorParams(eqx.Module):
 
     @property
     def k_eq(self) -> Float[Array, "*batch"]:
-        """Equivalent linear shaft stiffness (N/m), Eq. (16)."""
-        return _shaft.linear_stiffness(self.E, self.r, self.l, self.N)
+        """Equivalent linear shaft stiffness (N/m): Eq. (16) times `k_eq_factor`."""
+        return self.k_eq_factor * _shaft.linear_stiffness(self.E, self.r, self.l, self.N)
 
     @property
     def alpha(self) -> Float[Array, "*batch"]:
-        """Equivalent cubic shaft stiffness (N/m³), Eq. (16)."""
-        return _shaft.cubic_stiffness(self.E, self.r, self.l, self.N)
+        """Equivalent cubic shaft stiffness (N/m³): Eq. (16) times `alpha_factor`."""
+        return self.alpha_factor * _shaft.cubic_stiffness(self.E, self.r, self.l, self.N)
 
     @property
     def R_star(self) -> Float[Array, "*batch"]:
@@ -173,6 +178,8 @@ _POSITIVE = (
     "E1",
     "E2",
     "delta0",
+    "k_eq_factor",
+    "alpha_factor",
 )
 
 
