@@ -1,4 +1,4 @@
-"""The paper's figures as rerunnable studies (Figs. 8–15), each in quick or full mode.
+"""The paper's figures as rerunnable studies (Figs. 6 and 8–15), each in quick or full mode.
 
 Each study writes `figNN*.png` and its data (`.nc` or `.json`) to an output folder and
 returns a dict of the numbers REPRODUCTION.md quotes.
@@ -95,6 +95,136 @@ def fig08(out, quick=False):
         "k_eq_ratio": float(k_eq[-1] / k_eq[0]),
         "alpha_ratio": float(alpha[-1] / alpha[0]),
     }
+
+
+FIG06_RANGE = 0.016  # m, the range of the paper's Fig. 6
+PAPER_FIG06_ERROR = 0.0707  # the paper's largest Eq. (18) error against ANSYS in that range
+
+
+def _galerkin_shape_alpha(params):
+    """α (N/m³) of von Kármán theory at small δr, using the exact linear (beam-column) shape.
+
+    With the ends held the axial force is uniform, so the membrane energy is
+    ½ (EA/l) (½∫w'²)² and, per δr⁴, ½∫w'² = ½ h/g² (δ = g P, ∫w'² = h P², tan forms at
+    T = −N): α = EA (h/g²)²/(2l). At N = 0, h/g² = 4.8/l and α = 11.52 EA/l³.
+    """
+    EI, EA, l, N = (float(x) for x in (params.E * params.I, params.E * params.A, params.l,
+                                      params.N))  # fmt: skip
+    if N == 0:
+        return 11.52 * EA / l**3
+    a, k = l / 2, np.sqrt(N / EI)
+    u = k * a
+    g = (np.tan(u) / k - a) / (2 * N)
+    h = 2 * (a - 2 * np.tan(u) / k + (a / 2 + np.sin(2 * u) / (4 * k)) / np.cos(u) ** 2)
+    return EA * (h / (4 * N**2) / g**2) ** 2 / (2 * l)
+
+
+def fig06(out, quick=False):
+    """Eq. (18) against a geometrically nonlinear FE shaft up to δr = 16 mm (Fig. 6), its
+    calibration, the cubic term against Galerkin and FE, and the effect on first rub."""
+    from ._calibrate import calibrate, relative_error
+    from ._fe import fe_curve
+
+    n_elements = 16 if quick else 64
+    n_points = 17 if quick else 65
+    displacement = np.linspace(0.0, FIG06_RANGE, n_points)
+    small = np.linspace(0.0, 1e-3, n_points)  # same shape: no second compile
+    result, curves = {}, {}
+    for beta in (0.0, BETA_LOADED):
+        params = RotorParams(beta=beta)
+        curve = fe_curve(params, displacement, n_elements=n_elements)
+        fitted, report = calibrate(curve, params)
+        # FE at small δr: F/δ = k + α0 δ² + O(δ⁴), fitted on (0, 1 mm].
+        F_small = np.asarray(fe_curve(params, small, n_elements=n_elements).force)
+        _, c1, c0 = np.polyfit(small[1:] ** 2, F_small[1:] / small[1:], 2)
+        EA, l = float(params.E * params.A), float(params.l)
+        sine = EA * np.pi**4 / (8 * l**3)  # one sine mode, uniform axial force
+        with_sine = params.replace(alpha_factor=sine / float(params.alpha))
+        errors = {
+            "eq18": np.asarray(relative_error(params, curve)),
+            "calibrated": np.asarray(relative_error(fitted, curve)),
+            "sine_alpha": np.asarray(relative_error(with_sine, curve)),
+        }
+        worst = {k: int(np.argmax(np.abs(v))) for k, v in errors.items()}
+        # The last δr up to which Eq. (18) stays within the paper's 7.07% of the FE.
+        within = np.abs(errors["eq18"]) <= PAPER_FIG06_ERROR
+        eq18_within_up_to = displacement[np.argmin(within) - 1] if not within.all() else None
+        clearance = displacement <= float(params.delta0)
+        u = float(params.l) / 2 * np.sqrt(float(params.N) / float(params.E * params.I))
+        beam_column = 48 * float(params.E * params.I) / l**3
+        if u > 0:
+            beam_column /= 3 * (np.tan(u) - u) / u**3
+        curves[beta] = (curve, fitted, errors)
+        result[f"beta={beta:g}"] = {
+            "n_elements": n_elements,
+            "fe_force_at_range_N": float(curve.force[-1]),
+            "eq18_force_at_range_N": float(
+                params.k_eq * FIG06_RANGE + params.alpha * FIG06_RANGE**3
+            ),
+            # signed, at the worst point
+            **{f"max_error_{k}": float(errors[k][worst[k]]) for k in errors},
+            **{f"displacement_at_max_{k}_m": float(displacement[worst[k]]) for k in errors},
+            "eq18_within_paper_error_up_to_m": None
+            if eq18_within_up_to is None
+            else float(eq18_within_up_to),
+            "max_abs_error_eq18_within_clearance": float(np.abs(errors["eq18"][clearance]).max()),
+            "k_eq_factor": float(fitted.k_eq_factor),
+            "alpha_factor": float(fitted.alpha_factor),
+            "calibration": report.summary(),
+            "k_eq_eq16": float(params.k_eq),
+            "k_fe_small": float(c0),
+            "k_beam_column": float(beam_column),
+            "alpha_eq16": float(params.alpha),
+            "alpha_sine_galerkin": float(sine),
+            "alpha_linear_shape": float(_galerkin_shape_alpha(params)),
+            "alpha_fe_small": float(c1),
+            "alpha_fe_calibrated": float(fitted.alpha),
+            "alpha_eq16_over_fe_small": float(params.alpha / c1),
+            "alpha_sine_over_fe_small": float(sine / c1),
+        }
+        # Downstream: first rub from rest, default against calibrated shaft.
+        omegas = np.arange(90.0, 162.0, 6.0) if quick else np.arange(90.0, 161.0)
+        kwargs = dict(n_transient=30, n_record=2) if quick else {}
+        result[f"beta={beta:g}"]["first_rub_omega"] = {
+            name: first_rub_speed(shaft, omegas, **kwargs)[0]
+            for name, shaft in (("default", params), ("calibrated", fitted))
+        }
+        result[f"beta={beta:g}"]["natural_frequency"] = {
+            "default": float(params.natural_frequency),
+            "calibrated": float(fitted.natural_frequency),
+        }
+    loaded = curves[BETA_LOADED][1]
+    result["bifurcation"] = {
+        name: _diagram(shaft, out, f"fig06_bifurcation_{name}", f"β = 0.5, {name} shaft",
+                       quick, omega_min=100.0, omega_max=300.0, n_full=41)
+        for name, shaft in (("default", RotorParams(beta=BETA_LOADED)), ("calibrated", loaded))
+    }  # fmt: skip
+
+    plt = _plt()
+    fig, (a, b) = plt.subplots(1, 2, figsize=(9, 3.6), constrained_layout=True)
+    mm = displacement * 1e3
+    for beta, colour in ((0.0, "C0"), (BETA_LOADED, "C3")):
+        curve, fitted, errors = curves[beta]
+        base = RotorParams(beta=beta)
+        a.plot(mm, np.asarray(curve.force) / 1e3, color=colour, label=f"FE, β = {beta:g}")
+        a.plot(mm, (base.k_eq * displacement + base.alpha * displacement**3) / 1e3, "--",
+               color=colour, label="Eq. (18)")  # fmt: skip
+        a.plot(mm, (fitted.k_eq * displacement + fitted.alpha * displacement**3) / 1e3, ":",
+               color=colour, lw=2, label="Eq. (18) calibrated")  # fmt: skip
+        for key, style, label in (("eq18", "--", "Eq. (18)"), ("calibrated", ":", "calibrated"),
+                                  ("sine_alpha", "-.", "α = EAπ⁴/8l³")):  # fmt: skip
+            b.plot(mm[1:], 100 * errors[key][1:], style, color=colour,
+                   label=f"{label}, β = {beta:g}")  # fmt: skip
+    b.axhline(100 * PAPER_FIG06_ERROR, color="k", lw=0.6)
+    b.text(9.5, 100 * PAPER_FIG06_ERROR + 0.8, "paper's bound: 7.07%", fontsize="small")
+    a.set(xlabel="δr (mm)", ylabel="F (kN)", title="(a) midspan force")
+    b.set(xlabel="δr (mm)", ylabel="F_model/F_FE − 1 (%)", title="(b) relative error")
+    a.legend(fontsize="x-small", ncol=2)
+    b.legend(fontsize="x-small", ncol=2)
+    fig.savefig(out / "fig06.png", dpi=100)
+    plt.close(fig)
+    (out / "fig06.json").write_text(json.dumps(result, indent=1))
+    return result
 
 
 def fig09(out, quick=False):
@@ -224,7 +354,7 @@ def fig15(out, quick=False):
     return _first_rub_views(cases, out, "fig15", quick)
 
 
-STUDIES = {"8": fig08, "9": fig09, "10": fig10, "11": fig11, "12": fig12, "13": fig13,
+STUDIES = {"6": fig06, "8": fig08, "9": fig09, "10": fig10, "11": fig11, "12": fig12, "13": fig13,
            "14": fig14, "15": fig15}  # fmt: skip
 
 

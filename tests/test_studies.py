@@ -45,6 +45,19 @@ def test_fig8_trends(quick_run):
     assert fig8["k_eq_ratio"] == pytest.approx(0.5, rel=1e-3)  # N π²/(2l) = P0 π²/(2 l) β
 
 
+def test_fig6_eq18_against_the_fe_shaft(quick_run):
+    loaded = quick_run[1]["fig6"]["beta=0.5"]
+    p = rj.RotorParams(beta=0.5)
+    # Eq. (16)'s α = (EA + N) 3π⁴/(16 l³) is 1.5 (1 + N/EA) times the one-sine-mode
+    # Galerkin α with the ends held (uniform axial force), EA π⁴/(8 l³).
+    ratio = loaded["alpha_eq16"] / loaded["alpha_sine_galerkin"]
+    assert ratio == pytest.approx(1.5 * (1 + float(p.N / (p.E * p.A))), rel=1e-12)
+    # The FE's own small-deflection cubic term is near the Galerkin one, not Eq. (16)'s.
+    assert loaded["alpha_sine_over_fe_small"] == pytest.approx(1.0, abs=0.1)
+    assert loaded["max_error_eq18"] > 0.3 > 0.03 > abs(loaded["max_error_calibrated"])
+    assert loaded["alpha_factor"] < 1 and loaded["calibration"]["converged"]
+
+
 FIRST_RUB = dict(n_transient=300, n_record=8)
 
 
