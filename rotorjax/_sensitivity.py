@@ -1,0 +1,461 @@
+"""Exact derivatives of the response with respect to parameters (coating hardness, k_s, …).
+
+Two methods:
+
+- `periodic`: shoot for the periodic orbit, then differentiate the periodic-orbit condition
+  P(y*; θ) = y* implicitly (implicit function theorem, optimistix's implicit adjoint), so
+  dy*/dθ = (I − ∂P/∂y)⁻¹ ∂P/∂θ. Nothing is propagated through the transient.
+- `trajectory`: backpropagate (reverse mode) through the whole smooth solve from `y0`. Where
+  the largest Lyapunov exponent is positive this derivative grows like exp(λt) and means
+  nothing, so it is refused: the gradient is NaN and a `ChaoticResponseWarning` is issued.
+"""
+
+import warnings
+from collections.abc import Mapping, Sequence
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import lineax as lx
+import numpy as np
+import optimistix as optx
+import xarray as xr
+from jaxtyping import Array, ArrayLike, Bool, Float
+
+from ._analysis import (
+    _revolution_map,
+    chaos_threshold,
+    lyapunov_exponent,
+    stroboscopic_period,
+)
+from ._contact import DEFAULT_EPSILON, SmoothContact
+from ._grid import check_axes
+from ._params import NUMERIC_FIELDS, RotorParams, with_field
+from ._solve import _check_rk4_stability, rk4_stepper
+from ._vector_field import STATE_NAMES, Coefficients, penetration, rub_forces
+
+#: Scalar responses besides the stroboscopic state components (`STATE_NAMES`).
+RESPONSES = ("mean_amplitude", "max_penetration", "max_normal_force")
+
+#: Methods of `sensitivity`; `"auto"` picks `periodic` when the simulated response is periodic.
+METHODS = ("auto", "periodic", "trajectory")
+
+#: Default widths of the smooth maxima (log-sum-exp): penetration in m, normal force in N.
+SMOOTH_MAX_WIDTH = {"max_penetration": 1e-8, "max_normal_force": 1e-3}
+
+
+class ChaoticResponseWarning(UserWarning):
+    """A trajectory gradient was asked for where the largest Lyapunov exponent is positive."""
+
+
+class Sensitivity(eqx.Module):
+    """A response R and its derivatives dR/dθ for the parameters θ named in `wrt`."""
+
+    response: str = eqx.field(static=True)
+    wrt: tuple[str, ...] = eqx.field(static=True)
+    method: str = eqx.field(static=True)
+    value: Float[Array, "*batch"]  # R, in the response's units
+    parameters: Float[Array, "*batch n_wrt"]  # θ
+    gradient: Float[Array, "*batch n_wrt"]  # dR/dθ
+    period: Array  # revolutions per period of the orbit (0: not periodic)
+    converged: Bool[Array, "*batch"]  # the shooting converged (periodic) / the solve succeeded
+    max_multiplier: Float[Array, "*batch"]  # largest |Floquet multiplier| (NaN for trajectory)
+    lyapunov: Float[Array, "*batch"]  # largest Lyapunov exponent, 1/s (NaN where not computed)
+    state: Float[Array, "*batch 8"]  # the orbit's point at phase 0 (periodic) or the final state
+
+    @property
+    def log_gradient(self) -> Float[Array, "*batch n_wrt"]:
+        """d ln R / d ln θ = (θ / R) dR/dθ, dimensionless."""
+        return self.parameters * self.gradient / self.value[..., None]
+
+    def as_dict(self) -> dict:
+        """Plain Python numbers, for JSON (unbatched results only)."""
+        out = {
+            "response": self.response,
+            "method": self.method,
+            "value": float(self.value),
+            "period": int(self.period),
+            "converged": bool(self.converged),
+            "max_multiplier": float(self.max_multiplier),
+            "lyapunov": float(self.lyapunov),
+        }
+        for i, name in enumerate(self.wrt):
+            out[name] = float(self.parameters[i])
+            out[f"d_{name}"] = float(self.gradient[i])
+            out[f"dlog_{name}"] = float(self.log_gradient[i])
+        return out
+
+
+# --- responses -----------------------------------------------------------------------------
+
+
+def _smooth_max(x, width):
+    """width · ln(mean(exp(x / width))): between the mean and the max, the max as width → 0."""
+    return width * (jax.nn.logsumexp(x / width) - jnp.log(x.shape[0]))
+
+
+def response_value(
+    samples: Float[Array, "n 8"],
+    params: RotorParams,
+    response: str,
+    *,
+    epsilon: ArrayLike = DEFAULT_EPSILON,
+    width: ArrayLike | None = None,
+) -> Float[Array, ""]:
+    """Response `response` of states `samples` equally spaced over whole revolutions.
+
+    `samples[0]` must be at phase 0 (a stroboscopic point). Responses: `mean_amplitude`
+    (mean disc radius √(z1² + y1²), m), `max_penetration` (m) and `max_normal_force` (N)
+    as smooth maxima of width `width` (default `SMOOTH_MAX_WIDTH`), or a state name
+    (`STATE_NAMES`) for that stroboscopic component.
+    """
+    if response in STATE_NAMES:
+        return samples[0, STATE_NAMES.index(response)]
+    if response == "mean_amplitude":
+        return jnp.mean(jnp.hypot(samples[:, 0], samples[:, 1]))
+    width = SMOOTH_MAX_WIDTH[response] if width is None else width
+    if response == "max_penetration":
+        return _smooth_max(jax.vmap(penetration, (0, None))(samples, params.delta0), width)
+    coeffs = Coefficients.from_params(params)
+    contact = SmoothContact(epsilon)
+    normal = jax.vmap(lambda y: rub_forces(y, coeffs, contact)[0])(samples)
+    return _smooth_max(normal, width)
+
+
+def _orbit_samples(params, omega, y_start, n_rev, steps_per_rev, epsilon):
+    """States at every RK4 step over `n_rev` revolutions from `y_start` at phase 0."""
+    step, _ = rk4_stepper(
+        Coefficients.from_params(params), omega, SmoothContact(epsilon), steps_per_rev
+    )
+
+    def body(y, n):
+        return step(n, y), y
+
+    _, ys = jax.lax.scan(body, y_start, jnp.arange(n_rev * steps_per_rev))
+    return ys
+
+
+# --- parameters ----------------------------------------------------------------------------
+
+
+def _check_wrt(params, wrt):
+    wrt = (wrt,) if isinstance(wrt, str) else tuple(wrt)
+    if not wrt:
+        raise ValueError("wrt is empty: name at least one parameter, e.g. ('E_coating', 'k_s')")
+    allowed = ("E_coating", *NUMERIC_FIELDS)
+    for name in wrt:
+        if name not in allowed:
+            raise ValueError(f"wrt = {name!r} is not allowed: must be one of {', '.join(allowed)}")
+    if "E_coating" in wrt and np.any(np.asarray(params.E1) != np.asarray(params.E2)):
+        raise ValueError(
+            f"wrt 'E_coating' needs E1 == E2, got E1 = {np.asarray(params.E1).tolist()} and "
+            f"E2 = {np.asarray(params.E2).tolist()} Pa"
+        )
+    return wrt
+
+
+def _check_response(response):
+    allowed = RESPONSES + STATE_NAMES
+    if response not in allowed:
+        raise ValueError(
+            f"response = {response!r} is not allowed: must be one of {', '.join(allowed)}"
+        )
+
+
+def _get(params, name):
+    return params.E1 if name == "E_coating" else getattr(params, name)
+
+
+def _set(params, wrt, theta):
+    for i, name in enumerate(wrt):
+        params = with_field(params, name, theta[..., i])
+    return params
+
+
+# --- the two methods, traceable ------------------------------------------------------------
+
+
+class _Options(eqx.Module):
+    wrt: tuple[str, ...] = eqx.field(static=True)
+    response: str = eqx.field(static=True)
+    period: int = eqx.field(static=True)
+    steps_per_rev: int = eqx.field(static=True)
+    n_transient: int = eqx.field(static=True)
+    n_record: int = eqx.field(static=True)
+    max_steps: int = eqx.field(static=True)
+    rtol: float = eqx.field(static=True)
+    atol: float = eqx.field(static=True)
+    epsilon: Array
+    width: Array | None
+
+
+def _stroboscopic_points(params, omega, y0, opts: _Options):
+    """Stroboscopic points after n_transient + k revolutions from `y0`, k < n_record: (n, 8)."""
+    strobe = _revolution_map(params, omega, opts.steps_per_rev, opts.epsilon)
+    y = jax.lax.fori_loop(0, opts.n_transient, lambda _, y: strobe(y), y0)
+    return jax.lax.scan(lambda y, _: (strobe(y), y), y, None, length=opts.n_record)[1]
+
+
+def _window_response(params, omega, y_start, n_rev, opts: _Options):
+    """R over `n_rev` revolutions of RK4 samples from `y_start` at phase 0."""
+    samples = _orbit_samples(params, omega, y_start, n_rev, opts.steps_per_rev, opts.epsilon)
+    return response_value(samples, params, opts.response, epsilon=opts.epsilon, width=opts.width)
+
+
+def _periodic_point(params, omega, y_seed, opts: _Options):
+    """(R, dR/dθ, θ, y*, converged, max |multiplier|) at the period-`opts.period` orbit.
+
+    Newton shooting for y* = P(y*; θ), then the implicit function theorem:
+    dy*/dθ = (I − M)⁻¹ ∂P/∂θ with the monodromy M = ∂P/∂y, one forward-mode Jacobian of P
+    in (y, θ); then dR/dθ = ∂R/∂y dy*/dθ + ∂R/∂θ by forward mode over the orbit.
+    """
+    theta0 = jnp.stack([_get(params, n) for n in opts.wrt])
+
+    def strobe(y, theta):
+        p = _set(params, opts.wrt, theta)
+        return _revolution_map(p, omega, opts.steps_per_rev, opts.epsilon, n_rev=opts.period)(y)
+
+    solution = optx.root_find(
+        lambda y, theta: strobe(y, theta) - y, optx.Newton(rtol=opts.rtol, atol=opts.atol),
+        jax.lax.stop_gradient(y_seed), args=theta0, max_steps=opts.max_steps, throw=False,
+    )  # fmt: skip
+    y_star = jax.lax.stop_gradient(solution.value)
+    monodromy, strobe_theta = jax.jacfwd(strobe, argnums=(0, 1))(y_star, theta0)
+    shifted = lx.MatrixLinearOperator(jnp.eye(8) - monodromy)
+    dy_dtheta = jax.vmap(lambda b: lx.linear_solve(shifted, b).value, in_axes=1, out_axes=1)(
+        strobe_theta
+    )
+
+    def response(y, theta):
+        return _window_response(_set(params, opts.wrt, theta), omega, y, opts.period, opts)
+
+    def directional(tangent):
+        return jax.jvp(response, (y_star, theta0), tangent)
+
+    r, gradient = jax.vmap(directional, out_axes=(None, 0))((dy_dtheta.T, jnp.eye(theta0.size)))
+    residual = jnp.max(jnp.abs(strobe(y_star, theta0) - y_star))
+    scale = opts.atol + opts.rtol * jnp.max(jnp.abs(y_star))
+    converged = (solution.result == optx.RESULTS.successful) & (residual <= 1e3 * scale)
+    max_multiplier = jnp.max(jnp.abs(jnp.linalg.eigvals(monodromy)))
+    return r, gradient, theta0, y_star, converged, max_multiplier
+
+
+def _trajectory_point(params, omega, y0, opts: _Options):
+    """(R, dR/dθ, θ, y_final, finite) through the smooth solve from `y0`, forward mode.
+
+    R is over the `n_record` revolutions after `n_transient`. With a handful of parameters,
+    forward mode (one tangent each) is cheaper than a backward pass and stores nothing.
+    """
+    theta0 = jnp.stack([_get(params, n) for n in opts.wrt])
+
+    def value(theta):
+        p = _set(params, opts.wrt, theta)
+        strobe = _revolution_map(p, omega, opts.steps_per_rev, opts.epsilon)
+        y = jax.lax.fori_loop(0, opts.n_transient, lambda _, y: strobe(y), y0)
+        r = _window_response(p, omega, y, opts.n_record, opts)
+        y_final = _revolution_map(p, omega, opts.steps_per_rev, opts.epsilon, opts.n_record)(y)
+        return r, (r, y_final)
+
+    gradient, (r, y_final) = jax.jacfwd(value, has_aux=True)(theta0)
+    return r, gradient, theta0, y_final, jnp.all(jnp.isfinite(y_final))
+
+
+_periodic_jit = eqx.filter_jit(_periodic_point)
+_trajectory_jit = eqx.filter_jit(_trajectory_point)
+_stroboscopic_jit = eqx.filter_jit(_stroboscopic_points)
+_window_response_jit = eqx.filter_jit(_window_response)
+
+
+# --- public API ----------------------------------------------------------------------------
+
+
+def sensitivity(
+    params: RotorParams,
+    omega: float,
+    *,
+    response: str = "mean_amplitude",
+    wrt: Sequence[str] = ("E_coating", "k_s"),
+    method: str = "auto",
+    y0: Float[ArrayLike, "8"] | None = None,
+    period: int | None = None,
+    n_transient: int = 300,
+    n_record: int = 16,
+    steps_per_rev: int = 256,
+    epsilon: float = DEFAULT_EPSILON,
+    width: float | None = None,
+    n_lyapunov: int = 100,
+    rtol: float = 1e-12,
+    atol: float = 1e-15,
+    max_steps: int = 50,
+) -> Sensitivity:
+    """Response `response` at speed `omega` (rad/s) and its exact derivatives w.r.t. `wrt`.
+
+    `wrt` names `RotorParams` fields, or `"E_coating"` for E1 = E2 (Pa). `response` is one of
+    `RESPONSES` or a state name (see `response_value`). The smooth contact of width `epsilon`
+    (m) and fixed-step RK4 (`steps_per_rev`) are used throughout.
+
+    The motion is first simulated from `y0` (default rest) for `n_transient` + `n_record`
+    revolutions. `method`:
+
+    - `"periodic"`: Newton shooting from the last stroboscopic point for a fixed point of
+      the `period`-revolution map (default: the detected period, else 1), then the implicit
+      function theorem. R is taken over one period of the orbit. Warns if the shooting fails
+      (NaN gradient) or finds an unstable orbit (not what a simulation would show).
+    - `"trajectory"`: reverse mode through the smooth solve from `y0`; R over the `n_record`
+      recorded revolutions. If the Lyapunov exponent (over `n_lyapunov` revolutions) exceeds
+      its finite-time resolution the response is chaotic: a `ChaoticResponseWarning` is
+      issued and the gradient is NaN (the value is still returned).
+    - `"auto"` (default): `periodic` where the simulated response is periodic, else
+      `trajectory`.
+    """
+    wrt = _check_wrt(params, wrt)
+    _check_response(response)
+    if method not in METHODS:
+        raise ValueError(f"method = {method!r} is not allowed: must be one of {METHODS}")
+    if period is not None and period < 1:
+        raise ValueError(f"period = {period} is not allowed: must be >= 1")
+    if n_record < 2:
+        raise ValueError(f"n_record = {n_record} is not allowed: must be >= 2")
+    if not omega > 0:
+        raise ValueError(f"omega = {omega} is not allowed: must be > 0 rad/s")
+    _check_rk4_stability(params, np.asarray([omega], dtype=float), steps_per_rev)
+    omega = jnp.asarray(omega, dtype=float)
+    y0 = jnp.zeros(8) if y0 is None else jnp.asarray(y0, dtype=float)
+    eps = jnp.asarray(epsilon, dtype=float)
+    width = None if width is None else jnp.asarray(width, dtype=float)
+
+    transient = _Options((), "", 0, steps_per_rev, n_transient, n_record, 0, 0.0, 0.0, eps, None)
+    poincare = _stroboscopic_jit(params, omega, y0, transient)
+    if not np.all(np.isfinite(np.asarray(poincare))):
+        raise RuntimeError(f"the solve from y0 diverged at omega = {float(omega)} rad/s")
+    detected = int(stroboscopic_period(poincare))
+    if method == "auto":
+        method = "periodic" if detected else "trajectory"
+    nan = jnp.asarray(jnp.nan)
+
+    if method == "periodic":
+        # The transient lengths play no part here; 0 keeps one compiled shooting function.
+        opts = _Options(wrt, response, period or detected or 1, steps_per_rev, 0, 0, max_steps,
+                        rtol, atol, eps, width)  # fmt: skip
+        r, gradient, theta, y_star, converged, max_multiplier = _periodic_jit(
+            params, omega, poincare[-1], opts
+        )
+        if not converged:
+            warnings.warn(
+                f"no period-{opts.period} orbit found at omega = {float(omega)} rad/s from the "
+                "simulated state: the gradient is NaN",
+                RuntimeWarning,
+                stacklevel=2,
+            )
+            gradient = jnp.full_like(gradient, jnp.nan)
+        elif max_multiplier >= 1:
+            warnings.warn(
+                f"the period-{opts.period} orbit at omega = {float(omega)} rad/s is unstable "
+                f"(largest |Floquet multiplier| {float(max_multiplier):.4g}): a simulation "
+                "would not settle on it",
+                RuntimeWarning,
+                stacklevel=2,
+            )
+        return Sensitivity(
+            response, wrt, "periodic", r, theta, gradient, jnp.asarray(opts.period), converged,
+            max_multiplier, nan, y_star,
+        )  # fmt: skip
+
+    opts = _Options(wrt, response, 0, steps_per_rev, n_transient, n_record, max_steps, rtol,
+                    atol, eps, width)  # fmt: skip
+    lam = lyapunov_exponent(params, omega, poincare[-1], n_rev=n_lyapunov,
+                            steps_per_rev=steps_per_rev, epsilon=eps)  # fmt: skip
+    if lam > chaos_threshold(omega, n_lyapunov):
+        warnings.warn(
+            f"the response at omega = {float(omega)} rad/s is chaotic (Lyapunov exponent "
+            f"{float(lam):.4g} 1/s > 0): a trajectory gradient grows like exp(λt) and means "
+            "nothing, so the gradient returned is NaN",
+            ChaoticResponseWarning,
+            stacklevel=2,
+        )
+        theta = jnp.stack([_get(params, n) for n in wrt])
+        r = _window_response_jit(params, omega, poincare[0], n_record, opts)
+        return Sensitivity(
+            response, wrt, "trajectory", r, theta, jnp.full(len(wrt), jnp.nan),
+            jnp.asarray(detected), jnp.asarray(True), nan, lam, poincare[-1],
+        )  # fmt: skip
+    r, gradient, theta, y_end, ok = _trajectory_jit(params, omega, y0, opts)
+    return Sensitivity(response, wrt, "trajectory", r, theta, gradient, jnp.asarray(detected),
+                       ok, nan, lam, y_end)  # fmt: skip
+
+
+def sensitivity_map(
+    params: RotorParams,
+    axes: Mapping[str, ArrayLike],
+    *,
+    response: str = "mean_amplitude",
+    wrt: Sequence[str] = ("E_coating", "k_s"),
+    y0: Float[ArrayLike, "8"] | None = None,
+    period: int = 1,
+    n_transient: int = 300,
+    n_record: int = 16,
+    steps_per_rev: int = 256,
+    epsilon: float = DEFAULT_EPSILON,
+    width: float | None = None,
+    rtol: float = 1e-12,
+    atol: float = 1e-15,
+    max_steps: int = 50,
+) -> xr.Dataset:
+    """`periodic` sensitivities over the Cartesian grid `axes` (as in `rotorjax.grid`), vmapped.
+
+    Each point is simulated from `y0` (default rest), then shot for a period-`period` orbit
+    from its last stroboscopic point. Returns an `xarray.Dataset` with `value`, `d_<name>`
+    and `dlog_<name>` for each name in `wrt`, `converged`, `max_multiplier`, `stable` and
+    `settled` (the simulation itself had reached the orbit: its stroboscopic samples repeat
+    with the period). Where the shooting fails the derivatives are NaN; other points are
+    unaffected.
+    """
+    wrt = _check_wrt(params, wrt)
+    _check_response(response)
+    if period < 1:
+        raise ValueError(f"period = {period} is not allowed: must be >= 1")
+    checked = check_axes(params, axes, rk4_steps=steps_per_rev)
+    names = list(checked)
+    shape = tuple(len(checked[n]) for n in names)
+    mesh = [jnp.asarray(m.reshape(-1)) for m in np.meshgrid(*checked.values(), indexing="ij")]
+    y0 = jnp.zeros(8) if y0 is None else jnp.asarray(y0, dtype=float)
+    opts = _Options(wrt, response, period, steps_per_rev, n_transient, n_record, max_steps,
+                    rtol, atol, jnp.asarray(epsilon, dtype=float),
+                    None if width is None else jnp.asarray(width, dtype=float))  # fmt: skip
+    out = _map_points(params, names, mesh, y0, opts)
+    r, gradient, theta, converged, max_multiplier, settled = (np.asarray(x) for x in out)
+    grid_shape = lambda x: x.reshape(shape + x.shape[1:])  # noqa: E731
+    data = {
+        "value": (names, grid_shape(r)),
+        "converged": (names, grid_shape(converged)),
+        "max_multiplier": (names, grid_shape(max_multiplier)),
+        "stable": (names, grid_shape(converged & (max_multiplier < 1))),
+        "settled": (names, grid_shape(settled)),
+    }
+    log_gradient = theta * gradient / r[:, None]
+    for i, name in enumerate(wrt):
+        data[f"d_{name}"] = (names, grid_shape(gradient[:, i]))
+        data[f"dlog_{name}"] = (names, grid_shape(log_gradient[:, i]), {"units": "1"})
+    ds = xr.Dataset(data, coords={n: checked[n] for n in names})
+    ds.attrs.update(response=response, wrt=",".join(wrt), period=period, method="periodic")
+    return ds
+
+
+@eqx.filter_jit
+def _map_points(params, names, mesh, y0, opts):
+    def point(*values):
+        p, omega = params, None
+        for name, value in zip(names, values, strict=True):
+            if name == "omega":
+                omega = value
+            else:
+                p = with_field(p, name, value)
+        poincare = _stroboscopic_points(p, omega, y0, opts)
+        settled = stroboscopic_period(poincare, max_period=opts.period) == opts.period
+        r, gradient, theta, _, converged, max_multiplier = _periodic_point(
+            p, omega, poincare[-1], opts
+        )
+        gradient = jnp.where(converged, gradient, jnp.nan)
+        return r, gradient, theta, converged, max_multiplier, settled
+
+    return jax.vmap(point)(*mesh)
