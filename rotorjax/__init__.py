@@ -28,6 +28,10 @@ from ._analysis import stroboscopic_period as stroboscopic_period
 from ._analysis import whirl_direction as whirl_direction
 from ._bifurcation import bifurcation as bifurcation
 from ._bifurcation import initial_states as initial_states
+from ._calibrate import CalibrationReport as CalibrationReport
+from ._calibrate import calibrate as calibrate
+from ._calibrate import read_curve as read_curve
+from ._calibrate import relative_error as relative_error
 from ._contact import CHI as CHI
 from ._contact import DEFAULT_EPSILON as DEFAULT_EPSILON
 from ._contact import AbstractContact as AbstractContact
@@ -42,6 +46,10 @@ from ._contact import low_rub_coefficient as low_rub_coefficient
 from ._contact import normal_force as normal_force
 from ._contact import rub_coefficient as rub_coefficient
 from ._contact import stage_thresholds as stage_thresholds
+from ._fe import ForceDisplacementCurve as ForceDisplacementCurve
+from ._fe import fe_curve as fe_curve
+from ._fe import fe_force_displacement as fe_force_displacement
+from ._fe import fe_linear_stiffness as fe_linear_stiffness
 from ._grid import first_rub_speed as first_rub_speed
 from ._grid import grid as grid
 from ._grid import to_dataset as to_dataset
@@ -52,6 +60,13 @@ from ._plots import plot_bifurcation as plot_bifurcation
 from ._plots import plot_orbit as plot_orbit
 from ._plots import plot_spectrum as plot_spectrum
 from ._plots import plot_waveform as plot_waveform
+from ._sensitivity import METHODS as METHODS
+from ._sensitivity import RESPONSES as RESPONSES
+from ._sensitivity import ChaoticResponseWarning as ChaoticResponseWarning
+from ._sensitivity import Sensitivity as Sensitivity
+from ._sensitivity import response_value as response_value
+from ._sensitivity import sensitivity as sensitivity
+from ._sensitivity import sensitivity_map as sensitivity_map
 from ._shaft import buckling_load as buckling_load
 from ._shaft import cubic_stiffness as cubic_stiffness
 from ._shaft import linear_stiffness as linear_stiffness
