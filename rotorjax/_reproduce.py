@@ -354,6 +354,72 @@ def fig15(out, quick=False):
     return _first_rub_views(cases, out, "fig15", quick)
 
 
+# --- beyond the paper: sensitivity maps ----------------------------------------------------
+
+SENSITIVITY_SETTINGS = dict(n_transient=300, n_record=16, steps_per_rev=128)
+SENSITIVITY_SEED_OMEGA = 500.0  # rad/s: a stable period-1 full annular rub at β = 0
+
+
+def sensitivity_maps(out, quick=False):
+    """Log-sensitivities of the period-1 full annular rub at β = 0 to the coating modulus
+    (E1 = E2) and the support stiffness k_s, over (ω, E_coating) and (ω, k_s) maps."""
+    from ._sensitivity import sensitivity_map
+
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    params = RotorParams()
+    seed = simulate(params, SENSITIVITY_SEED_OMEGA, n_transient=600, n_record=2,
+                    samples_per_rev=128).poincare[-1]  # fmt: skip
+    if quick:
+        omegas, moduli, stiffnesses = [480.0, 500.0], [1e9, 210e9], [18e6, 20e6]
+        responses = ("max_normal_force",)
+    else:
+        omegas = np.linspace(420.0, 560.0, 29)
+        moduli, stiffnesses = np.geomspace(1e9, 210e9, 12), np.geomspace(2e6, 200e6, 13)
+        responses = ("max_normal_force", "mean_amplitude")
+    maps, result = {}, {}
+    for response in responses:
+        for axis, values, wrt in (("E_coating", moduli, "E_coating"), ("k_s", stiffnesses, "k_s")):
+            ds = sensitivity_map(params, {"omega": omegas, axis: values}, response=response,
+                                 wrt=("E_coating", "k_s"), y0=seed,
+                                 **SENSITIVITY_SETTINGS)  # fmt: skip
+            ds.to_netcdf(out / f"sensitivity_{response}_{axis}.nc", engine="h5netcdf")
+            maps[response, axis] = ds
+            dlog = ds[f"dlog_{wrt}"].where(ds.converged)
+            result[f"{response}/{axis}"] = {
+                "points": int(ds.value.size),
+                "converged": int(ds.converged.sum()),
+                "stable": int(ds.stable.sum()),
+                f"dlog_{wrt}_min": float(dlog.min()),
+                f"dlog_{wrt}_max": float(dlog.max()),
+            }
+    _plot_sensitivity_maps(maps, responses, out / "sensitivity_maps.png")
+    (out / "sensitivity_maps.json").write_text(json.dumps(result, indent=1))
+    return result
+
+
+def _plot_sensitivity_maps(maps, responses, path):
+    plt = _plt()
+    fig, axes = plt.subplots(len(responses), 2, figsize=(10, 3.6 * len(responses)), squeeze=False)
+    for row, response in enumerate(responses):
+        for col, (axis, wrt, label) in enumerate(
+            (("E_coating", "E_coating", "E1 = E2 (Pa)"), ("k_s", "k_s", "k_s (N/m)"))
+        ):
+            ds, ax = maps[response, axis], axes[row, col]
+            dlog = ds[f"dlog_{wrt}"].where(ds.converged).transpose(axis, "omega")
+            mesh = ax.pcolormesh(ds.omega, ds[axis], dlog, shading="nearest", cmap="viridis")
+            unstable = (ds.converged & ~ds.stable).transpose(axis, "omega")
+            w, v = np.meshgrid(ds.omega, ds[axis])
+            ax.plot(w[unstable.values], v[unstable.values], "x", color="red", ms=4)
+            ax.set_yscale("log")
+            ax.set(xlabel="ω (rad/s)", ylabel=label, title=f"d ln({response}) / d ln {wrt}")
+            fig.colorbar(mesh, ax=ax)
+    fig.suptitle("period-1 full annular rub, β = 0 (blank: no orbit found, x: unstable)")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
 STUDIES = {"6": fig06, "8": fig08, "9": fig09, "10": fig10, "11": fig11, "12": fig12, "13": fig13,
            "14": fig14, "15": fig15}  # fmt: skip
 

@@ -222,9 +222,9 @@ def _periodic_point(params, omega, y_seed, opts: _Options):
     y_star = jax.lax.stop_gradient(solution.value)
     monodromy, strobe_theta = jax.jacfwd(strobe, argnums=(0, 1))(y_star, theta0)
     shifted = lx.MatrixLinearOperator(jnp.eye(8) - monodromy)
-    dy_dtheta = jax.vmap(lambda b: lx.linear_solve(shifted, b).value, in_axes=1, out_axes=1)(
-        strobe_theta
-    )
+    dy_dtheta = jax.vmap(
+        lambda b: lx.linear_solve(shifted, b, throw=False).value, in_axes=1, out_axes=1
+    )(strobe_theta)
 
     def response(y, theta):
         return _window_response(_set(params, opts.wrt, theta), omega, y, opts.period, opts)
@@ -417,12 +417,17 @@ def sensitivity_map(
     checked = check_axes(params, axes, rk4_steps=steps_per_rev)
     names = list(checked)
     shape = tuple(len(checked[n]) for n in names)
-    mesh = [jnp.asarray(m.reshape(-1)) for m in np.meshgrid(*checked.values(), indexing="ij")]
+    mesh = dict(zip(names, np.meshgrid(*checked.values(), indexing="ij"), strict=True))
+    omegas = jnp.asarray(mesh.pop("omega").reshape(-1))
+    # Every leaf is batched, whatever the axes: grids of one size share one compiled function.
+    batched = jax.tree.map(lambda x: jnp.broadcast_to(x, omegas.shape), params)
+    for name, values in mesh.items():
+        batched = with_field(batched, name, jnp.asarray(values.reshape(-1)))
     y0 = jnp.zeros(8) if y0 is None else jnp.asarray(y0, dtype=float)
     opts = _Options(wrt, response, period, steps_per_rev, n_transient, n_record, max_steps,
                     rtol, atol, jnp.asarray(epsilon, dtype=float),
                     None if width is None else jnp.asarray(width, dtype=float))  # fmt: skip
-    out = _map_points(params, names, mesh, y0, opts)
+    out = _map_points(batched, omegas, y0, opts)
     r, gradient, theta, converged, max_multiplier, settled = (np.asarray(x) for x in out)
     grid_shape = lambda x: x.reshape(shape + x.shape[1:])  # noqa: E731
     data = {
@@ -442,14 +447,8 @@ def sensitivity_map(
 
 
 @eqx.filter_jit
-def _map_points(params, names, mesh, y0, opts):
-    def point(*values):
-        p, omega = params, None
-        for name, value in zip(names, values, strict=True):
-            if name == "omega":
-                omega = value
-            else:
-                p = with_field(p, name, value)
+def _map_points(params, omegas, y0, opts):
+    def point(p, omega):
         poincare = _stroboscopic_points(p, omega, y0, opts)
         settled = stroboscopic_period(poincare, max_period=opts.period) == opts.period
         r, gradient, theta, _, converged, max_multiplier = _periodic_point(
@@ -458,4 +457,4 @@ def _map_points(params, names, mesh, y0, opts):
         gradient = jnp.where(converged, gradient, jnp.nan)
         return r, gradient, theta, converged, max_multiplier, settled
 
-    return jax.vmap(point)(*mesh)
+    return jax.vmap(point)(params, omegas)
