@@ -407,14 +407,20 @@ def _plot_sensitivity_maps(maps, responses, path):
         ):
             ds, ax = maps[response, axis], axes[row, col]
             dlog = ds[f"dlog_{wrt}"].where(ds.converged).transpose(axis, "omega")
-            mesh = ax.pcolormesh(ds.omega, ds[axis], dlog, shading="nearest", cmap="viridis")
+            # Near folds and contact loss R → 0 and d ln R blows up: clip the colours there.
+            low, high = np.nanpercentile(dlog.values, [2, 98]) if dlog.notnull().any() else (0, 1)
+            mesh = ax.pcolormesh(ds.omega, ds[axis], dlog, shading="nearest", cmap="viridis",
+                                 vmin=low, vmax=high)  # fmt: skip
             unstable = (ds.converged & ~ds.stable).transpose(axis, "omega")
             w, v = np.meshgrid(ds.omega, ds[axis])
             ax.plot(w[unstable.values], v[unstable.values], "x", color="red", ms=4)
             ax.set_yscale("log")
             ax.set(xlabel="ω (rad/s)", ylabel=label, title=f"d ln({response}) / d ln {wrt}")
             fig.colorbar(mesh, ax=ax)
-    fig.suptitle("period-1 full annular rub, β = 0 (blank: no orbit found, x: unstable)")
+    fig.suptitle(
+        "period-1 rub orbits from the ω = 500 rad/s full annular rub, β = 0\n"
+        "(blank: no orbit found; x: unstable; colours clipped to the 2–98% range)"
+    )
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
