@@ -71,3 +71,53 @@ def test_bifurcation_refuses_an_unwritable_folder(capsys, tmp_path):
     blocker.write_text("")
     assert main(["bifurcation", "--out", str(blocker / "sub")]) == 2
     assert "not writable" in capsys.readouterr().err
+
+
+# The settings of tests/test_sensitivity.py, so the compiled functions are shared.
+SENSITIVITY = ["--n-transient", "300", "--n-record", "16", "--steps-per-rev", "128"]
+
+
+def test_sensitivity_json_from_rest(capsys):
+    argv = ["sensitivity", "--omega", "500", "--response", "max_normal_force", "--json"]
+    out = run_json(capsys, [*argv, "--method", "periodic", *SENSITIVITY])
+    assert out["method"] == "periodic" and out["converged"] and out["period"] == 1
+    # d ln F_N / d ln k_s at this full annular rub: 0.22028 (tests/test_sensitivity.py)
+    assert out["dlog_k_s"] == pytest.approx(0.22028, rel=1e-3)
+    assert 0 < out["dlog_E_coating"] < out["dlog_k_s"]
+
+
+def test_sensitivity_refuses_unknown_parameters(capsys):
+    assert main(["sensitivity", "--omega", "500", "--wrt", "E_coating,ks"]) == 2
+    assert "wrt = 'ks' is not allowed" in capsys.readouterr().err
+
+
+def test_calibrate_recovers_a_synthetic_csv_curve(capsys, tmp_path):
+    import numpy as np
+
+    import rotorjax as rj
+
+    truth = rj.RotorParams(beta=0.5, k_eq_factor=1.2, alpha_factor=0.6)
+    delta_r = np.linspace(0.0, 0.016, 9)
+    force = np.asarray(rj.restoring_force(delta_r, truth.k_eq, truth.alpha))
+    path = tmp_path / "curve.csv"
+    rows = "\n".join(f"{d:.17g},{f:.17g}" for d, f in zip(delta_r, force, strict=True))
+    path.write_text("displacement_m,force_N\n" + rows + "\n")
+    out = run_json(capsys, ["calibrate", "--curve", str(path), "--beta", "0.5", "--json"])
+    assert out["k_eq_factor"] == pytest.approx(1.2, rel=1e-6)
+    assert out["alpha_factor"] == pytest.approx(0.6, rel=1e-6)
+    assert out["max_error_after"] < 1e-8 < out["max_error_before"]
+
+
+def test_calibrate_against_the_fe_reference(capsys):
+    argv = ["calibrate", "--reference", "fe", "--beta", "0.5", "--n-points", "9", "--json"]
+    out = run_json(capsys, argv)
+    # Eq. (18) is about 50% too stiff at 16 mm (REPRODUCTION.md, row 16); calibration fixes it.
+    assert out["max_error_before"] > 0.4 and out["max_error_after"] < 0.03
+    assert out["alpha_factor"] < 0.7 and out["converged"]
+
+
+def test_calibrate_reports_a_malformed_csv(capsys, tmp_path):
+    path = tmp_path / "bad.csv"
+    path.write_text("displacement_m,force_N\n0.001,10\n0.002,abc\n0.003,30\n")
+    assert main(["calibrate", "--curve", str(path)]) == 2
+    assert "line 3" in capsys.readouterr().err
