@@ -1,0 +1,257 @@
+"""Run a `Study`: fixed-size chunks of the flattened grid, sharded over the devices.
+
+Every chunk has the same shape (the last one padded, the padding dropped), and one compiled
+call runs one chunk on each device of a 1-D mesh: the batch of n_devices × chunk_size points
+is sharded along it, so every device always computes a batch of `chunk_size` and the results
+do not depend on the number of devices, to the last bit. One compiled function serves the
+whole grid. The next call is dispatched before the last one's chunks are written, so store
+writes overlap the compute; at most two calls' results are held at any time.
+"""
+
+import time
+from functools import partial
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+from jax.sharding import Mesh, NamedSharding, PartitionSpec
+
+from . import _store
+from ._analysis import (
+    MOTIONS,
+    RUB_FORMS,
+    chaos_threshold,
+    lyapunov_exponent,
+    motion_code,
+    rub_form_code,
+    settling_period,
+    stroboscopic_period,
+)
+from ._params import with_field
+from ._solve import STATUS_NAMES, simulate
+from ._study import IC_AXIS, Study
+
+#: name: (output that stores it, trailing dims, attrs)
+VARIABLES = {
+    "status": (None, (), {"flag_meanings": " ".join(STATUS_NAMES), "missing": -1}),
+    "contact_fraction": ("diagnostics", (), {"units": "1"}),
+    "max_penetration": ("diagnostics", (), {"units": "m"}),
+    "max_normal_force": ("diagnostics", (), {"units": "N"}),
+    "n_contact_changes": ("diagnostics", (), {"missing": -1}),
+    "first_contact_time": ("diagnostics", (), {"units": "s"}),
+    "poincare": ("poincare", ("revolution", "state"), {"long_name": "y at t = kT"}),
+    "rub_form": ("rub_form", (), {"flag_meanings": " ".join(RUB_FORMS), "missing": -1}),
+    "lyapunov": ("lyapunov", (), {"units": "1/s"}),
+    "chaos_threshold": ("lyapunov", (), {"units": "1/s"}),
+    "period": ("motion", (), {"long_name": "stroboscopic period (0: none <= 8)", "missing": -1}),
+    "motion": ("motion", (), {"flag_meanings": " ".join(MOTIONS), "missing": -1}),
+}
+
+
+def _point(params, omega, y0, values, *, names, solver, outputs, n_lyapunov):
+    """One grid point: simulate, then the requested diagnostics and classes."""
+    for name, value in zip(names, values, strict=True):
+        params = with_field(params, name, value)
+    sol = simulate(params, omega, y0=y0, **solver)
+    out = {
+        "status": sol.status,
+        "contact_fraction": sol.contact_fraction,
+        "max_penetration": sol.max_penetration,
+        "max_normal_force": sol.max_normal_force,
+        "n_contact_changes": sol.n_contact_changes,
+        "first_contact_time": sol.first_contact_time,
+        "poincare": sol.poincare,
+        "rub_form": rub_form_code(sol.contact_fraction, sol.n_contact_changes),
+    }
+    if "lyapunov" in outputs:
+        steps = solver["steps_per_rev"] or solver["samples_per_rev"]
+        out["lyapunov"] = lyapunov_exponent(
+            params, omega, sol.y_final, n_rev=n_lyapunov, steps_per_rev=steps,
+            epsilon=solver["epsilon"],
+        )  # fmt: skip
+        out["chaos_threshold"] = chaos_threshold(omega, n_lyapunov)
+    if "motion" in outputs:
+        # As `bifurcation`: a response still settling onto a period-n orbit is period-n.
+        period = stroboscopic_period(sol.poincare)
+        settling = settling_period(sol.poincare)
+        out["period"] = period
+        out["motion"] = motion_code(
+            jnp.where(period > 0, period, settling), out["lyapunov"], out["chaos_threshold"]
+        )
+    wanted = [n for n, (group, *_) in VARIABLES.items() if group is None or group in outputs]
+    return {n: out[n] for n in wanted}
+
+
+def _batch(params, omega, y0, values, **static):
+    return jax.vmap(partial(_point, **static), in_axes=(None, 0, 0, 0))(params, omega, y0, values)
+
+
+def _chunk_index(study: Study, k: int):
+    """Flat point indices of chunk k, padded to `chunk_size` with its last point."""
+    start = k * study.chunk_size
+    stop = min(start + study.chunk_size, study.n_points)
+    return np.minimum(np.arange(start, start + study.chunk_size), stop - 1)
+
+
+def _inputs(study: Study, index):
+    """(omega, y0, values of the other axes) at the flat point indices `index`."""
+    batch = index.size
+    columns = dict(zip(study.dims, np.unravel_index(index, study.shape), strict=True))
+    omega = study.axes["omega"][columns["omega"]]
+    if IC_AXIS in columns:
+        y0 = study.initial_states[columns[IC_AXIS]]
+    else:
+        y0 = np.zeros((batch, 8))
+    names = _param_axes(study)
+    values = tuple(study.axes[n][columns[n]] for n in names)
+    return omega, y0, values
+
+
+def _param_axes(study):
+    return tuple(n for n in study.dims if n not in ("omega", IC_AXIS))
+
+
+def run_study(
+    study: Study,
+    store,
+    *,
+    progress: bool = True,
+    process_index: int | None = None,
+    process_count: int | None = None,
+) -> dict:
+    """Run `study` into the zarr store at `store`, resuming whatever is already there.
+
+    Each compiled call runs one chunk of `study.chunk_size` points on each of this
+    process's devices, sharded along a 1-D mesh (the last call padded). With several
+    processes (default `jax.process_index()` of `jax.process_count()`, e.g. after
+    `jax.distributed.initialize`) process i runs the chunks k with k mod count = i, all into
+    the one shared store.
+    A store of other settings is refused untouched. Returns a summary: chunks computed and
+    skipped, failures by status name, wall time and time spent writing the store (s), and
+    trajectories computed per second of the chunk loop.
+    """
+    t_start = time.perf_counter()
+    index = jax.process_index() if process_index is None else process_index
+    count = jax.process_count() if process_count is None else process_count
+    if not (isinstance(count, int) and count >= 1 and isinstance(index, int)):
+        raise ValueError(f"process {index!r} of {count!r}: need integers, count >= 1")
+    if not 0 <= index < count:
+        raise ValueError(f"process index {index} is not allowed: must be in [0, {count})")
+    exists = _store.check_store(store, study)
+    mesh = Mesh(np.array(jax.local_devices()), ("batch",))
+    mine = np.arange(index, study.n_chunks, count)
+    done = _store.done_mask(_store.open_group(store, writable=False)) if exists else None
+    lowered = None
+    if done is None or not done[mine].all():
+        lowered = _lower(study, mesh)  # traces: model errors surface here, before any write
+    if not exists:
+        variables = {
+            name: (VARIABLES[name][1], info.shape[1:], info.dtype, VARIABLES[name][2])
+            for name, info in lowered.out_info.items()
+        }
+        _store.create_store(store, study, variables)
+    store_group = _store.open_group(store, writable=True)
+    done = _store.done_mask(store_group)
+    todo = [int(k) for k in mine if not done[k]]
+    skipped = len(mine) - len(todo)
+
+    compile_s, computed_points, write_s, t_loop = 0.0, 0, 0.0, time.perf_counter()
+    if todo:
+        t0 = time.perf_counter()
+        compiled = lowered.compile()
+        compile_s = time.perf_counter() - t0
+        sizes = np.minimum(study.chunk_size, study.n_points - mine * study.chunk_size)
+        bar = _progress_bar(int(sizes.sum()), int(sizes[done[mine]].sum()), progress)
+        t_loop = time.perf_counter()
+        try:
+            computed_points, write_s = _loop(compiled, study, todo, mesh, store_group, bar)
+        finally:
+            bar.close()
+    t_end = time.perf_counter()
+    done = _store.done_mask(store_group)
+    counts = _store.status_counts(store_group)
+    return {
+        "store": str(store),
+        "points": study.n_points,
+        "chunks": study.n_chunks,
+        "chunks_computed": len(todo),
+        "chunks_skipped": skipped,
+        "chunks_missing": int(study.n_chunks - done.sum()),
+        "process": f"{index} of {count}",
+        "devices": mesh.size,
+        "failures": {name: n for name, n in counts.items() if name != "success" and n},
+        "compile_s": round(compile_s, 3),
+        "wall_s": round(t_end - t_start, 3),
+        "store_write_s": round(write_s, 3),
+        "trajectories_per_s": round(computed_points / max(t_end - t_loop, 1e-9), 3),
+    }
+
+
+def _lower(study, mesh):
+    """The compiled call, lowered: one chunk per device of `mesh`, sharded on its axis."""
+    static = dict(
+        names=_param_axes(study), solver=study.solver, outputs=study.outputs,
+        n_lyapunov=study.n_lyapunov,
+    )  # fmt: skip
+    batched = NamedSharding(mesh, PartitionSpec("batch"))
+    # shard_map: each device runs the one-device program on its own chunk. (check_vma off:
+    # the solver's scans start from constants that are not marked per-device.)
+    per_device = jax.shard_map(
+        partial(_batch, **static), mesh=mesh,
+        in_specs=(PartitionSpec(), *[PartitionSpec("batch")] * 3),
+        out_specs=PartitionSpec("batch"), check_vma=False,
+    )  # fmt: skip
+    run = jax.jit(
+        per_device,
+        in_shardings=(NamedSharding(mesh, PartitionSpec()), batched, batched, batched),
+        out_shardings=batched,
+    )
+    example = _inputs(study, np.zeros(mesh.size * study.chunk_size, dtype=int))
+    return run.lower(study.params, *example)
+
+
+def _loop(compiled, study, todo, mesh, store_group, bar):
+    """Run the chunks `todo`, `mesh.size` per call; returns (points written, s spent writing).
+
+    Each call is dispatched before the previous call's chunks are written (JAX dispatches
+    asynchronously), so writing overlaps computing."""
+    batched = NamedSharding(mesh, PartitionSpec("batch"))
+    params = jax.device_put(study.params, NamedSharding(mesh, PartitionSpec()))
+    written, write_s, in_flight = 0, 0.0, None
+    for first in range(0, len(todo), mesh.size):
+        group = todo[first : first + mesh.size]
+        padded = group + group[-1:] * (mesh.size - len(group))
+        points = np.concatenate([_chunk_index(study, k) for k in padded])
+        result = compiled(params, *jax.device_put(_inputs(study, points), batched))
+        if in_flight is not None:
+            n, t = _finish(store_group, study, *in_flight, bar)
+            written, write_s = written + n, write_s + t
+        in_flight = (group, result)
+    n, t = _finish(store_group, study, *in_flight, bar)
+    return written + n, write_s + t
+
+
+def _finish(store_group, study, chunks, result, bar):
+    """Write the chunks of one call's result (chunk j of the call is rows j*chunk_size...).
+
+    Returns (points written, seconds spent writing, not waiting for the result)."""
+    host = {name: np.asarray(value) for name, value in result.items()}
+    t0 = time.perf_counter()
+    size, written = study.chunk_size, 0
+    for j, k in enumerate(chunks):
+        start = k * size
+        n_valid = min(size, study.n_points - start)
+        rows = {name: value[j * size : j * size + n_valid] for name, value in host.items()}
+        _store.write_chunk(store_group, k, start, rows)
+        bar.update(n_valid)
+        written += n_valid
+    return written, time.perf_counter() - t0
+
+
+def _progress_bar(total, initial, enabled):
+    from tqdm.auto import tqdm
+
+    return tqdm(
+        total=total, initial=initial, unit="traj", desc="grid", disable=not enabled,
+        smoothing=0.1, dynamic_ncols=True,
+    )  # fmt: skip
