@@ -60,6 +60,7 @@ from ._plots import plot_bifurcation as plot_bifurcation
 from ._plots import plot_orbit as plot_orbit
 from ._plots import plot_spectrum as plot_spectrum
 from ._plots import plot_waveform as plot_waveform
+from ._runner import run_study as run_study
 from ._sensitivity import METHODS as METHODS
 from ._sensitivity import RESPONSES as RESPONSES
 from ._sensitivity import ChaoticResponseWarning as ChaoticResponseWarning
@@ -76,6 +77,9 @@ from ._solve import STATUS_NAMES as STATUS_NAMES
 from ._solve import Solution as Solution
 from ._solve import SolverConfig as SolverConfig
 from ._solve import simulate as simulate
+from ._store import open_grid as open_grid
+from ._study import Study as Study
+from ._study import load_study as load_study
 from ._vector_field import STATE_NAMES as STATE_NAMES
 from ._vector_field import Coefficients as Coefficients
 from ._vector_field import penetration as penetration

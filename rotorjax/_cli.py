@@ -201,6 +201,73 @@ def _cmd_reproduce(args):
     print(json.dumps(summary, indent=None if args.json else 1))
 
 
+def _cmd_sensitivity(args):
+    from ._sensitivity import sensitivity
+
+    params = _params_from(args)
+    wrt = tuple(name.strip() for name in args.wrt.split(",") if name.strip())
+    sens = sensitivity(
+        params, args.omega, response=args.response, wrt=wrt, method=args.method,
+        n_transient=args.n_transient, n_record=args.n_record, steps_per_rev=args.steps_per_rev,
+        n_lyapunov=args.n_lyapunov,
+    )  # fmt: skip
+    out = {"omega": args.omega, "beta": args.beta, **sens.as_dict()}
+    _emit(out, args.json)
+
+
+def _cmd_calibrate(args):
+    from ._calibrate import calibrate, read_curve
+    from ._fe import fe_curve
+
+    params = _params_from(args)
+    fit = tuple(name.strip() for name in args.fit.split(",") if name.strip())
+    if args.curve is not None:
+        curve, source = read_curve(args.curve), args.curve
+    else:
+        if not args.max_displacement > 0:
+            raise ValueError(f"--max-displacement {args.max_displacement} must be > 0 m")
+        displacement = np.linspace(0.0, args.max_displacement, args.n_points)
+        curve = fe_curve(params, displacement, n_elements=args.n_elements)
+        source = f"fe ({args.n_elements} co-rotational elements, N = {float(params.N):.6g} N)"
+    fitted, report = calibrate(curve, params, fit=fit)
+    out = {"curve": source, "beta": args.beta, **report.summary()}
+    out["k_eq_factor"] = float(fitted.k_eq_factor)
+    out["alpha_factor"] = float(fitted.alpha_factor)
+    if args.json:
+        print(json.dumps(out))
+        return
+    for key, value in out.items():
+        print(f"{key:>26s}  {value}")
+
+
+def _cmd_grid(args):
+    import signal
+
+    from ._runner import run_study
+    from ._study import load_study
+
+    study = load_study(args.study)
+
+    def interrupt(signum, frame):
+        raise KeyboardInterrupt
+
+    previous = signal.signal(signal.SIGTERM, interrupt)
+    try:
+        summary = run_study(
+            study, args.store, progress=not (args.quiet or args.json),
+            process_index=args.process_id, process_count=args.num_processes,
+        )  # fmt: skip
+    except KeyboardInterrupt:
+        print(
+            "rotorjax: interrupted: finished chunks are kept; run the same command to resume",
+            file=sys.stderr,
+        )
+        raise SystemExit(130) from None
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+    _emit(summary, args.json)
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="rotorjax", description="Rotor-casing system under axial load and radial rub."
@@ -248,6 +315,46 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", default="studies/out", help="output folder")
     p.add_argument("--json", action="store_true", help="compact JSON")
     p.set_defaults(func=_cmd_reproduce)
+
+    p = sub.add_parser("sensitivity", help="exact derivatives of a response (E_coating, k_s)")
+    p.add_argument("--omega", type=float, required=True, help="rotational speed, rad/s")
+    _add_model_options(p)
+    p.add_argument("--wrt", default="E_coating,k_s", help="comma-separated parameter names")
+    p.add_argument(
+        "--response", default="mean_amplitude",
+        help="mean_amplitude, max_penetration, max_normal_force or a state name (y1, ...)",
+    )  # fmt: skip
+    p.add_argument("--method", choices=("auto", "periodic", "trajectory"), default="auto")
+    p.add_argument("--n-transient", type=int, default=300, help="revolutions from rest")
+    p.add_argument("--n-record", type=int, default=16, help="revolutions of the response")
+    p.add_argument("--steps-per-rev", type=int, default=256)
+    p.add_argument("--n-lyapunov", type=int, default=100, help="revolutions for the exponent")
+    p.set_defaults(func=_cmd_sensitivity)
+
+    p = sub.add_parser("calibrate", help="fit Eq. (18) to a force-displacement curve")
+    source = p.add_mutually_exclusive_group()
+    source.add_argument("--curve", metavar="FILE.csv", default=None,
+                        help="columns displacement_m, force_N (header required)")  # fmt: skip
+    source.add_argument("--reference", choices=("fe",), default="fe",
+                        help="the geometrically nonlinear FE shaft (default)")  # fmt: skip
+    _add_model_options(p)
+    p.add_argument("--fit", default="k_eq,alpha", help="k_eq, alpha, E, r, l (comma-separated)")
+    p.add_argument("--max-displacement", type=float, default=0.016, help="FE range, m")
+    p.add_argument("--n-points", type=int, default=33, help="FE curve points")
+    p.add_argument("--n-elements", type=int, default=32, help="FE mesh (even)")
+    p.set_defaults(func=_cmd_calibrate)
+
+    p = sub.add_parser("grid", help="a grid study (TOML) into a resumable zarr store")
+    p.add_argument("study", help="study file, e.g. studies/grids/fig09.toml")
+    p.add_argument("--store", required=True, help="zarr store path (resumed if it exists)")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.add_argument("--json", action="store_true", help="summary as one JSON line, no bar")
+    p.add_argument(
+        "--num-processes", type=int, default=None,
+        help="processes sharing the store (multi-host): each runs every n-th chunk",
+    )  # fmt: skip
+    p.add_argument("--process-id", type=int, default=None, help="this process: 0 ... n-1")
+    p.set_defaults(func=_cmd_grid)
     return parser
 
 

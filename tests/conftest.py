@@ -1,6 +1,17 @@
+import os
+import tempfile
+from pathlib import Path
+
+# One persistent XLA compilation cache for the run: the pytest-xdist workers, the notebook
+# kernels and the CLI subprocesses reuse each other's compiled programs.
+os.environ.setdefault(
+    "JAX_COMPILATION_CACHE_DIR", str(Path(tempfile.gettempdir()) / "rotorjax-tests-xla-cache")
+)
+
 import jax
 
 jax.config.update("jax_enable_x64", True)
+jax.config.update("jax_compilation_cache_dir", os.environ["JAX_COMPILATION_CACHE_DIR"])
 
 import pytest
 
