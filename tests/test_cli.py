@@ -73,19 +73,6 @@ def test_bifurcation_refuses_an_unwritable_folder(capsys, tmp_path):
     assert "not writable" in capsys.readouterr().err
 
 
-# The settings of tests/test_sensitivity.py, so the compiled functions are shared.
-SENSITIVITY = ["--n-transient", "300", "--n-record", "16", "--steps-per-rev", "128"]
-
-
-def test_sensitivity_json_from_rest(capsys):
-    argv = ["sensitivity", "--omega", "500", "--response", "max_normal_force", "--json"]
-    out = run_json(capsys, [*argv, "--method", "periodic", *SENSITIVITY])
-    assert out["method"] == "periodic" and out["converged"] and out["period"] == 1
-    # d ln F_N / d ln k_s at this full annular rub: 0.22028 (tests/test_sensitivity.py)
-    assert out["dlog_k_s"] == pytest.approx(0.22028, rel=1e-3)
-    assert 0 < out["dlog_E_coating"] < out["dlog_k_s"]
-
-
 def test_sensitivity_refuses_unknown_parameters(capsys):
     assert main(["sensitivity", "--omega", "500", "--wrt", "E_coating,ks"]) == 2
     assert "wrt = 'ks' is not allowed" in capsys.readouterr().err

@@ -112,3 +112,18 @@ def test_bad_sensitivity_input_is_refused_before_compute(kwargs, message):
 def test_coating_sensitivity_needs_equal_coating_moduli():
     with pytest.raises(ValueError, match="E1 == E2"):
         rj.sensitivity(rj.RotorParams(E1=1e9), 500.0, wrt=("E_coating",))
+
+
+def test_cli_sensitivity_json_from_rest(capsys):
+    import json
+
+    from rotorjax._cli import main
+
+    argv = ["sensitivity", "--omega", "500", "--response", RESPONSE, "--json", "--method"]
+    argv += ["periodic", "--n-transient", "300", "--n-record", "16", "--steps-per-rev", "128"]
+    assert main(argv) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["method"] == "periodic" and out["converged"] and out["period"] == 1
+    # d ln F_N / d ln k_s at this full annular rub, as in the finite-difference test above.
+    assert out["dlog_k_s"] == pytest.approx(0.22028, rel=1e-3)
+    assert 0 < out["dlog_E_coating"] < out["dlog_k_s"]
