@@ -44,17 +44,23 @@ def check_axes(
     if np.any(checked["omega"] <= 0):
         raise ValueError(f"grid axis 'omega' = {checked['omega'].tolist()}: must be > 0 rad/s")
     # Building the parameters from the concrete values runs RotorParams' validation.
-    changes = {}
-    for name, array in checked.items():
-        if name == "E_coating":
-            changes.update(E1=array, E2=array)
-        elif name != "omega":
-            changes[name] = array
+    changes = param_changes(checked)
     if changes:
         params = params.replace(**changes)
     if rk4_steps is not None:
         _check_rk4_stability(params, checked["omega"], rk4_steps)
     return checked
+
+
+def param_changes(axes: Mapping[str, np.ndarray]) -> dict[str, np.ndarray]:
+    """The `RotorParams` fields that grid `axes` set (`E_coating` sets E1 and E2)."""
+    changes = {}
+    for name, array in axes.items():
+        if name == "E_coating":
+            changes.update(E1=array, E2=array)
+        elif name != "omega":
+            changes[name] = array
+    return changes
 
 
 def fixed_rk4_steps(simulate_kwargs) -> int | None:

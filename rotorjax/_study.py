@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ._grid import SPECIAL_AXES, check_axes, fixed_rk4_steps
+from ._grid import SPECIAL_AXES, check_axes, fixed_rk4_steps, param_changes
 from ._params import NUMERIC_FIELDS, RotorParams
 from ._solve import SolverConfig, _check_rk4_stability, simulate
 
@@ -150,7 +150,7 @@ def _parse(text, source):
         if "lyapunov" in outputs and solver.get("adaptive", False):
             # The exponent always takes fixed RK4 steps, even after an adaptive solve.
             steps = solver.get("steps_per_rev") or solver.get("samples_per_rev", 256)
-            grid_params = params.replace(**_param_changes(checked))
+            grid_params = params.replace(**param_changes(checked))
             _check_rk4_stability(grid_params, checked["omega"], steps)
     except ValueError as error:
         fail(str(error))
@@ -255,16 +255,6 @@ def _params(table, axes, fail):
         return RotorParams(**fields)
     except ValueError as error:
         fail(str(error))
-
-
-def _param_changes(checked):
-    changes = {}
-    for name, array in checked.items():
-        if name == "E_coating":
-            changes.update(E1=array, E2=array)
-        elif name != "omega":
-            changes[name] = array
-    return changes
 
 
 def _axis_values(name, spec, fail):
