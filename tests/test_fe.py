@@ -203,7 +203,6 @@ def test_von_karman_fe_converges_to_the_semi_analytic_solution(curves, shafts, b
 
 @pytest.mark.parametrize("beta", [0.0, 0.5])
 def test_corotational_fe_converges_to_the_elastica(curves, shafts, beta):
-    pytest.importorskip("scipy")
     truth = _elastica(shafts[beta], DELTA)
     e16, e32 = (curves[beta, n, "corotational", "grid"][-1] / truth - 1 for n in (16, 32))
     assert e16 / e32 == pytest.approx(4.0, rel=0.05)
@@ -233,7 +232,6 @@ def test_small_deflection_cubic_coefficient_of_corotational_fe(curves, shafts, b
     acting on the exact chord length stiffens a little; it quarters when r is halved), so
     the elastica, not `_von_karman_cubic`, is the truth for the co-rotational mesh.
     """
-    pytest.importorskip("scipy")
     p = shafts[beta]
     k = _elastica(p, 1e-6) / 1e-6
     truth = _cubic(CUBIC[[4, 8]], np.array([_elastica(p, d) for d in CUBIC[[4, 8]]]), k)
