@@ -123,7 +123,8 @@ def response_value(
 
 
 def _orbit_samples(params, omega, y_start, n_rev, steps_per_rev, epsilon):
-    """States at every RK4 step over `n_rev` revolutions from `y_start` at phase 0."""
+    """(states at every RK4 step over `n_rev` revolutions from `y_start` at phase 0, the
+    state after them)."""
     step, _ = rk4_stepper(
         Coefficients.from_params(params), omega, SmoothContact(epsilon), steps_per_rev
     )
@@ -131,8 +132,8 @@ def _orbit_samples(params, omega, y_start, n_rev, steps_per_rev, epsilon):
     def body(y, n):
         return step(n, y), y
 
-    _, ys = jax.lax.scan(body, y_start, jnp.arange(n_rev * steps_per_rev))
-    return ys
+    y_end, ys = jax.lax.scan(body, y_start, jnp.arange(n_rev * steps_per_rev))
+    return ys, y_end
 
 
 # --- parameters ----------------------------------------------------------------------------
@@ -197,9 +198,11 @@ def _stroboscopic_points(params, omega, y0, opts: _Options):
 
 
 def _window_response(params, omega, y_start, n_rev, opts: _Options):
-    """R over `n_rev` revolutions of RK4 samples from `y_start` at phase 0."""
-    samples = _orbit_samples(params, omega, y_start, n_rev, opts.steps_per_rev, opts.epsilon)
-    return response_value(samples, params, opts.response, epsilon=opts.epsilon, width=opts.width)
+    """(R over `n_rev` revolutions of RK4 samples from `y_start` at phase 0, the end state)."""
+    samples, y_end = _orbit_samples(params, omega, y_start, n_rev, opts.steps_per_rev,
+                                    opts.epsilon)  # fmt: skip
+    r = response_value(samples, params, opts.response, epsilon=opts.epsilon, width=opts.width)
+    return r, y_end
 
 
 def _periodic_point(params, omega, y_seed, opts: _Options):
@@ -227,7 +230,7 @@ def _periodic_point(params, omega, y_seed, opts: _Options):
     )(strobe_theta)
 
     def response(y, theta):
-        return _window_response(_set(params, opts.wrt, theta), omega, y, opts.period, opts)
+        return _window_response(_set(params, opts.wrt, theta), omega, y, opts.period, opts)[0]
 
     def directional(tangent):
         return jax.jvp(response, (y_star, theta0), tangent)
@@ -252,8 +255,7 @@ def _trajectory_point(params, omega, y0, opts: _Options):
         p = _set(params, opts.wrt, theta)
         strobe = _revolution_map(p, omega, opts.steps_per_rev, opts.epsilon)
         y = jax.lax.fori_loop(0, opts.n_transient, lambda _, y: strobe(y), y0)
-        r = _window_response(p, omega, y, opts.n_record, opts)
-        y_final = _revolution_map(p, omega, opts.steps_per_rev, opts.epsilon, opts.n_record)(y)
+        r, y_final = _window_response(p, omega, y, opts.n_record, opts)
         return r, (r, y_final)
 
     gradient, (r, y_final) = jax.jacfwd(value, has_aux=True)(theta0)
@@ -374,7 +376,7 @@ def sensitivity(
             stacklevel=2,
         )
         theta = jnp.stack([_get(params, n) for n in wrt])
-        r = _window_response_jit(params, omega, poincare[0], n_record, opts)
+        r = _window_response_jit(params, omega, poincare[0], n_record, opts)[0]
         return Sensitivity(
             response, wrt, "trajectory", r, theta, jnp.full(len(wrt), jnp.nan),
             jnp.asarray(detected), jnp.asarray(True), nan, lam, poincare[-1],
