@@ -66,13 +66,33 @@ def coating_share_closed_form(
     ) ** 2
 
 
+#: High 32 bits of a float64 cube-root first guess: (high word of x) / 3 + this constant is
+#: within a few per cent of the high word of x^{1/3} for every positive normal x.
+_CBRT_MAGIC_HIGH = 0x2A9F7893
+
+
+def _cbrt_positive(x):
+    """x^{1/3} to about 1e-14 relative for 1e-100 ≤ x ≤ 1e100: a first guess from the high
+    word of x (exponent divided by 3) and two Halley steps. The callers polish it with a
+    Newton step on their cubic. Unlike `jnp.cbrt` (a libm call) it vectorizes inside fused
+    loops: all its integer work is 32-bit, with the division done in floating point."""
+    high = jax.lax.shift_right_logical(jax.lax.bitcast_convert_type(x, jnp.int64), 32)
+    third = (high.astype(jnp.int32).astype(x.dtype) * (1 / 3)).astype(jnp.int32)
+    guess = jax.lax.shift_left((third + _CBRT_MAGIC_HIGH).astype(jnp.int64), 32)
+    c = jax.lax.bitcast_convert_type(guess, x.dtype)
+    for _ in range(2):
+        c3 = c * c * c
+        c = c * (c3 + 2 * x) / (2 * c3 + x)
+    return c
+
+
 @jax.custom_jvp
 def _cubic_root_squared(q):
     """w = u² for the positive root u of u³ + u² = q (q ≥ 0)."""
     # Trigonometric/hyperbolic Cardano for the start, polished by one Newton step.
     x = 13.5 * q - 1.0
     x_hyp = jnp.maximum(x, 1.0)
-    c = jnp.cbrt(x_hyp + jnp.sqrt(x_hyp**2 - 1.0))
+    c = _cbrt_positive(x_hyp + jnp.sqrt(x_hyp**2 - 1.0))
     u_hyp = (c + 1.0 / c - 1.0) / 3.0
     u_trig = (2.0 * jnp.cos(jnp.arccos(jnp.clip(x, -1.0, 1.0)) / 3.0) - 1.0) / 3.0
     u = jnp.where(x >= 1.0, u_hyp, u_trig)
@@ -95,7 +115,7 @@ def _cubic_root_high(q):
     by one Newton step. The hot path of the high-rub force."""
     x = jnp.maximum(13.5 * q - 1.0, 1.0)
     # cosh(arccosh(x)/3) = (c + 1/c)/2 with c = (x + √(x²−1))^{1/3}.
-    c = jnp.cbrt(x + jnp.sqrt(x * x - 1.0))
+    c = _cbrt_positive(x + jnp.sqrt(x * x - 1.0))
     u = (c + 1.0 / c - 1.0) / 3.0
     return u - (u * u * (u + 1) - q) / (u * (3 * u + 2))
 
@@ -116,36 +136,107 @@ def coating_share(penetration: ArrayLike, k_h: ArrayLike, k_c: ArrayLike) -> Flo
     return _cubic_root_squared(ratio**2 * jnp.asarray(penetration)) / ratio**2
 
 
-def _high_rub_force(p, k_h, k_c, share):
-    # k_c k_h √δ_h / (k_c + k_h √δ_h) · p, with u = (k_h/k_c)√δ_h: k_c u/(1+u) p.
-    # Only called for p ≥ p2, where q = (k_h/k_c)² p ≥ 0.2 > 4/27.
-    ratio = k_h / k_c
-    if share == "robust":
-        u = _cubic_root_high(ratio**2 * p)
-    else:
-        u = ratio * jnp.sqrt(coating_share_closed_form(p, k_h, k_c))
-    return k_c * u / (1 + u) * p
+CoatingShareMethod = Literal["robust", "closed_form"]
 
 
-def _stage_forces(k_h, k_c, chi, share):
-    c_low = low_rub_coefficient(chi)
-    c_mid = rub_coefficient(chi)
+class ContactLaw(eqx.Module):
+    """F_N(p) of Eq. (20), exact (`epsilon=None`) or smoothed, with every constant of the
+    law derived once (`AbstractContact.law`), so that hot loops evaluate only p-dependent
+    work. Call it on a penetration p (m) to get F_N (N)."""
 
-    def low(p):
+    k_h: Array
+    k_c: Array
+    p1: Array
+    p2: Array
+    low_coefficient: Array  # C_low k_h
+    mid_coefficient: Array  # C_mid k_c
+    ratio: Array  # k_h / k_c
+    # Smoothing widths (m) at p = 0, p1 and p2, the reciprocals of the inner two, and the
+    # stage forces low(p1), mid(p2) that the telescoping sum subtracts; None when exact.
+    widths: tuple[Array, Array, Array] | None
+    inverse_widths: tuple[Array, Array] | None
+    stage_offsets: tuple[Array, Array] | None
+    share: CoatingShareMethod = eqx.field(static=True, default="robust")
+
+    @classmethod
+    def build(cls, k_h, k_c, chi=CHI, epsilon=None, share="robust") -> "ContactLaw":
+        """The law for coating and casing stiffnesses k_h (N/m^1.5), k_c (N/m), χ, and
+        smoothing width `epsilon` (m; None: exact)."""
+        k_h, k_c, chi = jnp.asarray(k_h), jnp.asarray(k_c), jnp.asarray(chi)
+        p1, p2 = stage_thresholds(k_h, k_c, chi)
+        law = cls(
+            k_h=k_h, k_c=k_c, p1=p1, p2=p2, low_coefficient=low_rub_coefficient(chi) * k_h,
+            mid_coefficient=rub_coefficient(chi) * k_c, ratio=k_h / k_c, widths=None,
+            inverse_widths=None, stage_offsets=None, share=share,
+        )  # fmt: skip
+        if epsilon is not None:
+            # Widths at the inner boundaries never exceed half a stage, so that the stages
+            # cannot overlap.
+            epsilon = jnp.asarray(epsilon)
+            eps1, eps2 = jnp.minimum(epsilon, p1 / 2), jnp.minimum(epsilon, (p2 - p1) / 2)
+            law = eqx.tree_at(
+                lambda c: (c.widths, c.inverse_widths, c.stage_offsets),
+                law,
+                ((epsilon, eps1, eps2), (1 / eps1, 1 / eps2), (law.low(p1), law.mid(p2))),
+                is_leaf=lambda x: x is None,
+            )
+        return law
+
+    def low(self, p):
         # p^{3/2} as p √p, with the √ kept off 0 so that the gradient at p = 0 is 0, not NaN.
         positive = p > 0
-        return jnp.where(positive, c_low * k_h * p * jnp.sqrt(jnp.where(positive, p, 1.0)), 0.0)
+        root = jnp.sqrt(jnp.where(positive, p, 1.0))
+        return jnp.where(positive, self.low_coefficient * p * root, 0.0)
 
-    def mid(p):
-        return c_mid * k_c * p
+    def mid(self, p):
+        return self.mid_coefficient * p
 
-    def high(p):
-        return _high_rub_force(p, k_h, k_c, share)
+    def high(self, p):
+        # k_c k_h √δ_h / (k_c + k_h √δ_h) · p, with u = (k_h/k_c)√δ_h: k_c u/(1+u) p.
+        # Only called for p ≥ p2, where q = (k_h/k_c)² p ≥ 0.2 > 4/27.
+        ratio = self.ratio
+        if self.share == "robust":
+            u = _cubic_root_high(ratio * ratio * p)
+        else:
+            u = ratio * jnp.sqrt(coating_share_closed_form(p, self.k_h, self.k_c))
+        return self.k_c * u / (1 + u) * p
 
-    return low, mid, high
+    def __call__(self, penetration: ArrayLike) -> Float[Array, "..."]:
+        p = jnp.asarray(penetration)
+        if self.widths is None:
+            return self._exact(p)
+        return self._smooth(p)
 
+    def _exact(self, p):
+        p1, p2 = self.p1, self.p2
+        # Each stage is evaluated on its own domain, so unused branches stay finite under grad.
+        force = jnp.where(p < p1, self.low(jnp.clip(p, 0.0, p1)), self.mid(jnp.clip(p, p1, p2)))
+        force = jnp.where(p < p2, force, self.high(jnp.maximum(p, p2)))
+        return jnp.where(p < 0, 0.0, force)
 
-CoatingShareMethod = Literal["robust", "closed_form"]
+    def _smooth(self, p):
+        p1, p2 = self.p1, self.p2
+        epsilon, eps1, eps2 = self.widths
+        inv_eps1, inv_eps2 = self.inverse_widths
+        low_at_p1, mid_at_p2 = self.stage_offsets
+        # Smoothed positive part of p: contact begins at p = −ε and the onset is C³. This
+        # one divides, so that the force is exactly 0 at p = −ε.
+        rho = _smooth_max(p, 0.0, epsilon)
+        # Telescoping sum over the stages; each stage function is frozen outside its own
+        # domain, so every term is a product of nonnegative nondecreasing functions of p.
+        # Past a stage, its frozen value is the precomputed offset itself (not a recomputed
+        # equal), so that the telescoping cancels exactly, derivatives included.
+        low_part = self.low(_smooth_min(rho, p1, eps1, inv_eps1))
+        low_part = jnp.where(rho - p1 >= eps1, low_at_p1, low_part)
+        mid_arg = _smooth_max(_smooth_min(rho, p2, eps2, inv_eps2), p1, eps1, inv_eps1)
+        mid_value = jnp.where(rho - p2 >= eps2, mid_at_p2, self.mid(mid_arg))
+        mid_part = mid_value - low_at_p1
+        high_part = self.high(_smooth_max(rho, p2, eps2, inv_eps2)) - mid_at_p2
+        return (
+            low_part
+            + _smooth_step((rho - p1) * inv_eps1) * mid_part
+            + _smooth_step((rho - p2) * inv_eps2) * high_part
+        )
 
 
 def normal_force(
@@ -167,20 +258,7 @@ def normal_force(
         raise ValueError(
             f"coating_share_method={coating_share_method!r}: must be 'robust' or 'closed_form'"
         )
-    p = jnp.asarray(penetration)
-    k_h, k_c, chi = jnp.asarray(k_h), jnp.asarray(k_c), jnp.asarray(chi)
-    if epsilon is None:
-        return _exact_normal_force(p, k_h, k_c, chi, coating_share_method)
-    return _smooth_normal_force(p, k_h, k_c, chi, jnp.asarray(epsilon), coating_share_method)
-
-
-def _exact_normal_force(p, k_h, k_c, chi, share):
-    p1, p2 = stage_thresholds(k_h, k_c, chi)
-    low, mid, high = _stage_forces(k_h, k_c, chi, share)
-    # Each stage is evaluated on its own domain so that unused branches stay finite under grad.
-    force = jnp.where(p < p1, low(jnp.clip(p, 0.0, p1)), mid(jnp.clip(p, p1, p2)))
-    force = jnp.where(p < p2, force, high(jnp.maximum(p, p2)))
-    return jnp.where(p < 0, 0.0, force)
+    return ContactLaw.build(k_h, k_c, chi, epsilon, coating_share_method)(penetration)
 
 
 # C² smooth step S on [−1, 1] (smootherstep) and its integral R, a smooth positive part:
@@ -198,36 +276,16 @@ def _smooth_ramp(x):
     return jnp.where(x >= 1, x, inner)
 
 
-def _smooth_max(x, bound, width):
+def _smooth_max(x, bound, width, inv_width=None):
     """max(x, bound) with its corner rounded over [bound − width, bound + width]."""
-    z = (x - bound) / width
+    z = (x - bound) / width if inv_width is None else (x - bound) * inv_width
     return jnp.where(z >= 1, x, bound + width * _smooth_ramp(z))
 
 
-def _smooth_min(x, bound, width):
+def _smooth_min(x, bound, width, inv_width):
     """min(x, bound) with its corner rounded over [bound − width, bound + width]."""
-    z = (bound - x) / width
+    z = (bound - x) * inv_width
     return jnp.where(z >= 1, x, bound - width * _smooth_ramp(z))
-
-
-def _smooth_normal_force(p, k_h, k_c, chi, epsilon, share):
-    p1, p2 = stage_thresholds(k_h, k_c, chi)
-    low, mid, high = _stage_forces(k_h, k_c, chi, share)
-    # Widths at the inner boundaries never exceed half a stage, so the stages cannot overlap.
-    eps1 = jnp.minimum(epsilon, p1 / 2)
-    eps2 = jnp.minimum(epsilon, (p2 - p1) / 2)
-    # Smoothed positive part of p: contact begins at p = −ε and the onset is C³.
-    rho = _smooth_max(p, 0.0, epsilon)
-    # Telescoping sum over the stages; each stage function is frozen outside its own domain,
-    # so every term is a product of nonnegative nondecreasing functions of p.
-    low_part = low(_smooth_min(rho, p1, eps1))
-    mid_part = mid(_smooth_max(_smooth_min(rho, p2, eps2), p1, eps1)) - low(p1)
-    high_part = high(_smooth_max(rho, p2, eps2)) - mid(p2)
-    return (
-        low_part
-        + _smooth_step((rho - p1) / eps1) * mid_part
-        + _smooth_step((rho - p2) / eps2) * high_part
-    )
 
 
 def friction_force(normal: ArrayLike, mu: ArrayLike) -> Float[Array, "..."]:
@@ -249,10 +307,32 @@ def contact_force_components(
 
     The casing receives (−F_z, −F_y). Both are zero, with finite gradients, at δ = 0.
     """
+    per_delta = _per_unit_distance(dz, dy)
+    return _components(dz, dy, per_delta(normal), per_delta(tangential))
+
+
+def coulomb_force_components(
+    dz: ArrayLike, dy: ArrayLike, normal: ArrayLike, mu: ArrayLike
+) -> tuple[Float[Array, "..."], Float[Array, "..."]]:
+    """`contact_force_components` with F_T = μ F_N (Eq. 24–25), dividing F_N by δ once.
+
+    The single division matters for speed: XLA's CPU fusion re-evaluates an elementwise
+    chain (the contact law) inside every consumer, but not past an expensive op like this.
+    """
+    normal_per_delta = _per_unit_distance(dz, dy)(normal)
+    return _components(dz, dy, normal_per_delta, jnp.asarray(mu) * normal_per_delta)
+
+
+def _per_unit_distance(dz, dy):
     delta = relative_distance(dz, dy)
-    inv = jnp.where(delta > 0, 1.0 / jnp.where(delta > 0, delta, 1.0), 0.0)
-    f_z = (tangential * dy - normal * dz) * inv
-    f_y = -(normal * dy + tangential * dz) * inv
+    positive = delta > 0
+    safe = jnp.where(positive, delta, 1.0)
+    return lambda force: jnp.where(positive, force / safe, 0.0)
+
+
+def _components(dz, dy, normal_per_delta, tangential_per_delta):
+    f_z = tangential_per_delta * dy - normal_per_delta * dz
+    f_y = -(normal_per_delta * dy + tangential_per_delta * dz)
     return f_z, f_y
 
 
@@ -262,6 +342,10 @@ class AbstractContact(eqx.Module):
     def normal_force(self, penetration, k_h, k_c, chi):
         raise TypeError(f"{type(self).__name__} must implement normal_force")
 
+    def law(self, k_h, k_c, chi):
+        """F_N as a function of p alone, for hot loops: build it once, outside the loop."""
+        return lambda penetration: self.normal_force(penetration, k_h, k_c, chi)
+
 
 class ExactContact(AbstractContact):
     """The exact piecewise law of Eq. (20), with δ_h by `coating_share_method`."""
@@ -269,9 +353,10 @@ class ExactContact(AbstractContact):
     coating_share_method: CoatingShareMethod = eqx.field(static=True, default="robust")
 
     def normal_force(self, penetration, k_h, k_c, chi):
-        return normal_force(
-            penetration, k_h, k_c, chi, coating_share_method=self.coating_share_method
-        )
+        return self.law(k_h, k_c, chi)(penetration)
+
+    def law(self, k_h, k_c, chi):
+        return ContactLaw.build(k_h, k_c, chi, share=self.coating_share_method)
 
 
 #: Default smoothing width ε (m) of `SmoothContact`.
@@ -292,4 +377,7 @@ class SmoothContact(AbstractContact):
             )
 
     def normal_force(self, penetration, k_h, k_c, chi):
-        return normal_force(penetration, k_h, k_c, chi, epsilon=self.epsilon)
+        return self.law(k_h, k_c, chi)(penetration)
+
+    def law(self, k_h, k_c, chi):
+        return ContactLaw.build(k_h, k_c, chi, epsilon=self.epsilon)

@@ -9,8 +9,8 @@ from jaxtyping import Array, ArrayLike, Float
 
 from ._contact import (
     AbstractContact,
-    contact_force_components,
-    friction_force,
+    ContactLaw,
+    coulomb_force_components,
     relative_distance,
 )
 from ._params import RotorParams
@@ -34,6 +34,8 @@ class Coefficients(eqx.Module):
     chi: Array
     mu: Array
     delta0: Array
+    inv_m1: Array  # 1/m1 and 1/m2, so that the hot loop multiplies instead of dividing
+    inv_m2: Array
 
     @classmethod
     def from_params(cls, params: RotorParams) -> "Coefficients":
@@ -41,6 +43,7 @@ class Coefficients(eqx.Module):
             m1=params.m1, m2=params.m2, unbalance=params.e, c_eq=params.c_eq,
             k_eq=params.k_eq, alpha=params.alpha, k_s=params.k_s, c_s=params.c_s,
             k_h=params.k_h, k_c=params.k_c, chi=params.chi, mu=params.mu, delta0=params.delta0,
+            inv_m1=1 / params.m1, inv_m2=1 / params.m2,
         )  # fmt: skip
 
 
@@ -49,15 +52,47 @@ def penetration(y: Float[Array, "8"], delta0: ArrayLike) -> Float[Array, ""]:
     return relative_distance(y[0] - y[2], y[1] - y[3]) - delta0
 
 
+def contact_law(coeffs: Coefficients, contact: AbstractContact | ContactLaw):
+    """F_N as a function of p for `contact` (an `AbstractContact`, or a law already built)."""
+    if isinstance(contact, AbstractContact):
+        return contact.law(coeffs.k_h, coeffs.k_c, coeffs.chi)
+    return contact
+
+
 def rub_forces(
-    y: Float[Array, "8"], coeffs: Coefficients, contact: AbstractContact
+    y: Float[Array, "8"], coeffs: Coefficients, contact: AbstractContact | ContactLaw
 ) -> tuple[Float[Array, ""], Float[Array, ""], Float[Array, ""]]:
     """(F_N, F_z, F_y) (N): normal force and its components on the disc, Eq. (20)–(25)."""
     dz, dy = y[0] - y[2], y[1] - y[3]
     p = relative_distance(dz, dy) - coeffs.delta0
-    normal = contact.normal_force(p, coeffs.k_h, coeffs.k_c, coeffs.chi)
-    f_z, f_y = contact_force_components(dz, dy, normal, friction_force(normal, coeffs.mu))
+    normal = contact_law(coeffs, contact)(p)
+    f_z, f_y = coulomb_force_components(dz, dy, normal, coeffs.mu)
     return normal, f_z, f_y
+
+
+def field_components(
+    y: tuple[ArrayLike, ...],
+    coeffs: Coefficients,
+    omega: ArrayLike,
+    contact: AbstractContact | ContactLaw,
+    forcing: tuple[ArrayLike, ArrayLike],
+) -> tuple[Array, ...]:
+    """dy/dt of Eq. (26) on the state as a tuple of its 8 components.
+
+    `forcing` is (cos ωt, sin ωt). Under `vmap` each component is its own contiguous batch
+    array, which the fixed-step loops rely on to vectorize. Hot loops pass `contact` as a
+    `ContactLaw` built once outside the loop.
+    """
+    z1, y1, z2, y2, vz1, vy1, vz2, vy2 = y
+    _, f_z, f_y = rub_forces(y, coeffs, contact)
+    cos_wt, sin_wt = forcing
+    unbalance = coeffs.m1 * coeffs.unbalance * omega**2
+    shaft = coeffs.k_eq + coeffs.alpha * (z1 * z1 + y1 * y1)
+    az1 = (unbalance * cos_wt - coeffs.c_eq * vz1 - shaft * z1 + f_z) * coeffs.inv_m1
+    ay1 = (unbalance * sin_wt - coeffs.c_eq * vy1 - shaft * y1 + f_y) * coeffs.inv_m1
+    az2 = (-coeffs.c_s * vz2 - coeffs.k_s * z2 - f_z) * coeffs.inv_m2
+    ay2 = (-coeffs.c_s * vy2 - coeffs.k_s * y2 - f_y) * coeffs.inv_m2
+    return vz1, vy1, vz2, vy2, az1, ay1, az2, ay2
 
 
 def coefficient_field(
@@ -72,19 +107,10 @@ def coefficient_field(
 
     `forcing` optionally gives (cos ωt, sin ωt) when the caller already has them.
     """
-    z1, y1, z2, y2, vz1, vy1, vz2, vy2 = (y[i] for i in range(8))
-    _, f_z, f_y = rub_forces(y, coeffs, contact)
     if forcing is None:
-        cos_wt, sin_wt = jnp.cos(omega * t), jnp.sin(omega * t)
-    else:
-        cos_wt, sin_wt = forcing
-    unbalance = coeffs.m1 * coeffs.unbalance * omega**2
-    shaft = coeffs.k_eq + coeffs.alpha * (z1 * z1 + y1 * y1)
-    az1 = (unbalance * cos_wt - coeffs.c_eq * vz1 - shaft * z1 + f_z) / coeffs.m1
-    ay1 = (unbalance * sin_wt - coeffs.c_eq * vy1 - shaft * y1 + f_y) / coeffs.m1
-    az2 = (-coeffs.c_s * vz2 - coeffs.k_s * z2 - f_z) / coeffs.m2
-    ay2 = (-coeffs.c_s * vy2 - coeffs.k_s * y2 - f_y) / coeffs.m2
-    return jnp.stack([vz1, vy1, vz2, vy2, az1, ay1, az2, ay2])
+        forcing = (jnp.cos(omega * t), jnp.sin(omega * t))
+    components = tuple(y[i] for i in range(8))
+    return jnp.stack(field_components(components, coeffs, omega, contact, forcing))
 
 
 def vector_field(

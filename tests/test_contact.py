@@ -234,3 +234,21 @@ def test_contact_components_safe_at_zero_distance():
 def test_smooth_contact_validates_epsilon():
     with pytest.raises(ValueError, match="epsilon"):
         rj.SmoothContact(epsilon=0.0)
+
+
+@settings(max_examples=200, deadline=None)
+@given(
+    dz=st.floats(-1e-2, 1e-2), dy=st.floats(-1e-2, 1e-2), normal=st.floats(0, 1e6),
+    mu=st.floats(0, 1),
+)  # fmt: skip
+def test_coulomb_components_equal_general_components_with_tangential_mu_normal(dz, dy, normal, mu):
+    expected = rj.contact_force_components(dz, dy, normal, mu * normal)
+    got = rj._contact.coulomb_force_components(dz, dy, normal, mu)
+    np.testing.assert_allclose(got, expected, rtol=1e-14, atol=1e-300)
+
+
+@settings(max_examples=300, deadline=None)
+@given(x=st.floats(1e-100, 1e100))
+def test_vectorizable_cube_root_matches_numpy(x):
+    got = float(rj._contact._cbrt_positive(jnp.asarray(x)))
+    np.testing.assert_allclose(got, np.cbrt(x), rtol=1e-14)
