@@ -11,7 +11,7 @@ from jaxtyping import Array, ArrayLike, Bool, Complex, Float, Int
 
 from ._contact import DEFAULT_EPSILON, SmoothContact
 from ._params import RotorParams
-from ._solve import Solution, rk4_stepper
+from ._solve import Solution, rk4_stepper, stack_state, unstack_state
 from ._vector_field import Coefficients
 
 #: Rub forms, indexed by the codes `rub_form_code` returns.
@@ -165,7 +165,7 @@ def _revolution_map(params, omega, steps_per_rev, epsilon, n_rev=1):
     )
 
     def strobe_map(y):
-        return jax.lax.fori_loop(0, n_rev * steps_per_rev, step, y)
+        return stack_state(jax.lax.fori_loop(0, n_rev * steps_per_rev, step, unstack_state(y)))
 
     return strobe_map
 

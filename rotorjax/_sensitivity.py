@@ -31,7 +31,7 @@ from ._analysis import (
 from ._contact import DEFAULT_EPSILON, SmoothContact
 from ._grid import check_axes
 from ._params import NUMERIC_FIELDS, RotorParams, with_field
-from ._solve import _check_rk4_stability, rk4_stepper
+from ._solve import _check_rk4_stability, rk4_stepper, stack_state, unstack_state
 from ._vector_field import STATE_NAMES, Coefficients, penetration, rub_forces
 
 #: Scalar responses besides the stroboscopic state components (`STATE_NAMES`).
@@ -130,10 +130,10 @@ def _orbit_samples(params, omega, y_start, n_rev, steps_per_rev, epsilon):
     )
 
     def body(y, n):
-        return step(n, y), y
+        return step(n, y), stack_state(y)
 
-    y_end, ys = jax.lax.scan(body, y_start, jnp.arange(n_rev * steps_per_rev))
-    return ys, y_end
+    y_end, ys = jax.lax.scan(body, unstack_state(y_start), jnp.arange(n_rev * steps_per_rev))
+    return ys, stack_state(y_end)
 
 
 # --- parameters ----------------------------------------------------------------------------

@@ -16,7 +16,13 @@ from jaxtyping import Array, ArrayLike, Bool, Float, Int
 
 from ._contact import DEFAULT_EPSILON, ExactContact, SmoothContact
 from ._params import RotorParams
-from ._vector_field import Coefficients, coefficient_field, penetration
+from ._vector_field import (
+    Coefficients,
+    coefficient_field,
+    contact_law,
+    field_components,
+    penetration,
+)
 
 ContactMode = Literal["smooth", "exact", "paper", "smooth_then_exact"]
 CONTACT_MODES = ("smooth", "exact", "paper", "smooth_then_exact")
@@ -105,15 +111,36 @@ def _update_stats(stats, p_prev, p_new, t_prev, t_new, record, t_located=None):
     )
 
 
-# --- fixed steps (smooth and paper modes) ------------------------------------------------
+# --- fixed steps (smooth, paper and located exact modes) ----------------------------------
+# The fixed-step loops carry the state as a tuple of its 8 components: under `vmap` each is
+# then a contiguous batch array, which lets XLA vectorize the step (3–4× faster than an
+# (batch, 8) array on CPU).
 
 
-def _rk4(field, t, y, dt):
-    k1 = field(t, y)
-    k2 = field(t + dt / 2, y + dt / 2 * k1)
-    k3 = field(t + dt / 2, y + dt / 2 * k2)
-    k4 = field(t + dt, y + dt * k3)
-    return y + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+def unstack_state(y):
+    """The state (8, ...) as a tuple of its 8 components."""
+    return tuple(y[i] for i in range(8))
+
+
+def stack_state(components):
+    """The inverse of `unstack_state`."""
+    return jnp.stack(components)
+
+
+def _axpy(y, a, k):
+    return tuple(yi + a * ki for yi, ki in zip(y, k, strict=True))
+
+
+def _rk4_phased(field, y, h, start, half, end, k1=None):
+    """One RK4 step of field(y, phase) of length h; `start`, `half` and `end` are what
+    `field` takes at the step's start, middle and end (the forcing (cos, sin), or a time).
+    `k1`, if given, is field(y, start), already known."""
+    k1 = field(y, start) if k1 is None else k1
+    k2 = field(_axpy(y, h / 2, k1), half)
+    k3 = field(_axpy(y, h / 2, k2), half)
+    k4 = field(_axpy(y, h, k3), end)
+    slopes = zip(y, k1, k2, k3, k4, strict=True)
+    return tuple(yi + h / 6 * (a + 2 * b + 2 * c + d) for yi, a, b, c, d in slopes)
 
 
 def _phase_table(steps_per_rev):
@@ -122,38 +149,123 @@ def _phase_table(steps_per_rev):
     return jnp.cos(angles), jnp.sin(angles)
 
 
-def _rk4_tabulated(field, n, y, dt, table):
-    """RK4 step n (from t = n dt) with the forcing phases read from `_phase_table`.
-
-    The phase of step n is exactly 2πn/steps_per_rev, so no trigonometry runs per step.
-    """
+def _tabulated_phase(table, k):
     cos_table, sin_table = table
-    size = cos_table.shape[0]
+    k = k % cos_table.shape[0]
+    return cos_table[k], sin_table[k]
 
-    def forcing(k):
-        k = k % size
-        return cos_table[k], sin_table[k]
 
-    start, half, end = forcing(2 * n), forcing(2 * n + 1), forcing(2 * n + 2)
-    k1 = field(y, start)
-    k2 = field(y + dt / 2 * k1, half)
-    k3 = field(y + dt / 2 * k2, half)
-    k4 = field(y + dt * k3, end)
-    return y + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+def _small_angle_cos_sin(x):
+    """(cos x, sin x) by their Taylor series to x¹⁸, exact in float64 for |x| ≤ π/4."""
+    x2 = x * x
+    cos, sin = 1.0, 1.0
+    for k in range(9, 0, -1):  # Horner, innermost term first
+        cos = 1.0 - x2 / ((2 * k - 1) * (2 * k)) * cos
+        sin = 1.0 - x2 / ((2 * k) * (2 * k + 1)) * sin
+    return cos, x * sin
+
+
+def _rotate(phase, angle):
+    """(cos(a + x), sin(a + x)) from phase = (cos a, sin a) and a small angle x."""
+    cos_x, sin_x = _small_angle_cos_sin(angle)
+    return phase[0] * cos_x - phase[1] * sin_x, phase[1] * cos_x + phase[0] * sin_x
 
 
 def rk4_stepper(coeffs, omega, contact, steps_per_rev):
-    """(step, dt): step(n, y) is fixed-step RK4 step n, from t = n dt, dt = T/steps_per_rev."""
+    """(step, dt): step(n, y) is fixed-step RK4 step n, from t = n dt, dt = T/steps_per_rev.
+
+    `y` is the state as a tuple of 8 components (`unstack_state`). The phase of step n is
+    exactly 2πn/steps_per_rev, so the forcing is read from a table and no trigonometry runs.
+    """
     table = _phase_table(steps_per_rev)
     dt = 2 * jnp.pi / omega / steps_per_rev
+    law = contact_law(coeffs, contact)  # its constants are computed here, once
 
     def field(y, forcing):
-        return coefficient_field(None, y, coeffs, omega, contact, forcing=forcing)
+        return field_components(y, coeffs, omega, law, forcing)
 
     def step(n, y):
-        return _rk4_tabulated(field, n, y, dt, table)
+        start, half, end = (_tabulated_phase(table, 2 * n + i) for i in range(3))
+        return _rk4_phased(field, y, dt, start, half, end)
 
     return step, dt
+
+
+def penetration_rate(y, delta0=None):
+    """dp/dt (m/s) from the state alone: (dz dż + dy dẏ)/δ, with δ kept off 0."""
+    dz, dy = y[0] - y[2], y[1] - y[3]
+    delta = jnp.sqrt(dz * dz + dy * dy)
+    return (dz * (y[4] - y[6]) + dy * (y[5] - y[7])) / jnp.where(delta > 0, delta, 1.0)
+
+
+def _hermite_crossing(p0, v0, p1, v1, h, n_iter=4):
+    """θ ∈ [0, 1] where the cubic Hermite interpolant of p(t) over a step of length h
+    (values p0, p1 and slopes v0, v1 at its ends, p0 and p1 of opposite sign) vanishes.
+
+    Safeguarded Newton from the secant guess, bisecting whenever Newton leaves the bracket.
+    """
+    a = 2 * p0 + h * v0 - 2 * p1 + h * v1
+    b = -3 * p0 - 2 * h * v0 + 3 * p1 - h * v1
+    c = h * v0
+    gap = p0 - p1
+    theta = jnp.clip(p0 / jnp.where(gap != 0, gap, 1.0), 0.0, 1.0)
+    lo, hi = jnp.zeros_like(theta), jnp.ones_like(theta)
+    for _ in range(n_iter):
+        value = ((a * theta + b) * theta + c) * theta + p0
+        slope = (3 * a * theta + 2 * b) * theta + c
+        same_as_start = (value > 0) == (p0 > 0)
+        lo, hi = jnp.where(same_as_start, theta, lo), jnp.where(same_as_start, hi, theta)
+        newton = theta - value / jnp.where(slope != 0, slope, 1.0)
+        # Non-strict: a converged iterate equals an end of its bracket and must be kept.
+        inside = (slope != 0) & (newton >= lo) & (newton <= hi)
+        theta = jnp.where(inside, newton, (lo + hi) / 2)
+    return theta
+
+
+def located_stepper(coeffs, omega, contact, steps_per_rev):
+    """(step, dt): fixed-step RK4 with each contact onset or loss located and stepped to.
+
+    step(n, y) returns (y_new, t_cross − n dt, crossed). A step whose ends lie on opposite
+    sides of p = 0 is redone as two RK4 substeps split at the crossing, located on the cubic
+    Hermite interpolant of p over the step, so that each substep integrates a smooth field
+    and the scheme stays 4th order. The reported t_cross is then refined by one Newton step
+    on p along the first substep (free: p and dp/dt need no field evaluation). Two crossings
+    inside one step (a graze) are not seen.
+    """
+    law = contact_law(coeffs, contact)
+    table = _phase_table(steps_per_rev)
+    dt = 2 * jnp.pi / omega / steps_per_rev
+    delta0 = coeffs.delta0
+
+    def field(y, forcing):
+        return field_components(y, coeffs, omega, law, forcing)
+
+    def step(n, y):
+        start, half, end = (_tabulated_phase(table, 2 * n + i) for i in range(3))
+        k1 = field(y, start)
+        y_full = _rk4_phased(field, y, dt, start, half, end, k1)
+        p0, p1 = penetration(y, delta0), penetration(y_full, delta0)
+        crossed = (p0 > 0) != (p1 > 0)
+        theta = _hermite_crossing(p0, penetration_rate(y), p1, penetration_rate(y_full), dt)
+        # Both substeps are always computed: under vmap a branch would cost as much.
+        s = theta * dt
+        at_s = _rotate(start, omega * s)
+        y_cross = _rk4_phased(field, y, s, start, _rotate(start, omega * s / 2), at_s, k1)
+        rest = dt - s
+        y_split = _rk4_phased(
+            field, y_cross, rest, at_s, _rotate(start, omega * (s + rest / 2)), end
+        )
+        y_new = tuple(jnp.where(crossed, a, b) for a, b in zip(y_split, y_full, strict=True))
+        rate = penetration_rate(y_cross)
+        newton = -penetration(y_cross, delta0) / jnp.where(rate != 0, rate, 1.0)
+        return y_new, jnp.clip(s + newton, 0.0, dt), crossed
+
+    return step, dt
+
+
+def _rk4(field, t, y, dt):
+    """One RK4 step of field(t, y) from t."""
+    return _rk4_phased(lambda y, tt: field(tt, y), y, dt, t, t + dt / 2, t + dt)
 
 
 def _paper_step(field, t, y, y_full, dt, delta0, gamma, max_iter):
@@ -185,25 +297,35 @@ def _paper_step(field, t, y, y_full, dt, delta0, gamma, max_iter):
     init = (0.0 * dt, p0, dt, p_full, (dt, y_full), p_full, 0)
     *_, (dt1, y1), _, _ = jax.lax.while_loop(cond, body, init)
     y_corrected = _rk4(field, t + dt1, y1, dt - dt1)
-    return jnp.where(needs, y_corrected, y_full), jnp.where(needs, t + dt1, jnp.inf)
+    y_new = tuple(jnp.where(needs, a, b) for a, b in zip(y_corrected, y_full, strict=True))
+    return y_new, jnp.where(needs, t + dt1, jnp.inf)
 
 
-def _fixed_step_solver(coeffs, omega, contact, cfg, paper):
-    """(transient, record) functions of the fixed-step RK4 path."""
+def _fixed_step_solver(coeffs, omega, contact, cfg, scheme="rk4"):
+    """(transient, record) functions of a fixed-step path; `scheme` is "rk4", "paper"
+    (RK4 with the Eq. 28–29 correction) or "located" (`located_stepper`)."""
     n_sub = cfg.steps_per_rev // cfg.samples_per_rev
     period = 2 * jnp.pi / omega
-    rk4_step, dt = rk4_stepper(coeffs, omega, contact, cfg.steps_per_rev)
+    law = contact_law(coeffs, contact)
+    rk4_step, dt = rk4_stepper(coeffs, omega, law, cfg.steps_per_rev)
+    if scheme == "located":
+        located_step, _ = located_stepper(coeffs, omega, law, cfg.steps_per_rev)
 
     def field(t, y):
-        return coefficient_field(t, y, coeffs, omega, contact)
+        forcing = (jnp.cos(omega * t), jnp.sin(omega * t))
+        return field_components(y, coeffs, omega, law, forcing)
 
     # The carry is (y, n, stats, p): p = penetration(y) is kept so each step computes it once.
     def one_step(carry, record):
         y, n, stats, p_prev = carry
         t = n * dt
         t_located = None
-        y_new = rk4_step(n, y)
-        if paper:
+        if scheme == "located":
+            y_new, s_cross, crossed = located_step(n, y)
+            t_located = jnp.where(crossed, t + s_cross, jnp.inf)
+        else:
+            y_new = rk4_step(n, y)
+        if scheme == "paper":
             y_new, t_located = _paper_step(
                 field, t, y, y_new, dt, coeffs.delta0, cfg.paper_tolerance, cfg.paper_max_iter
             )
@@ -215,25 +337,25 @@ def _fixed_step_solver(coeffs, omega, contact, cfg, paper):
     @jax.checkpoint
     def revolution(carry, _):
         steps = jax.lax.fori_loop(0, cfg.steps_per_rev, lambda _, c: one_step(c, False), carry)
-        return steps, carry[0]
+        return steps, stack_state(carry[0])
 
     @jax.checkpoint
     def sample(carry, _):
         steps = jax.lax.fori_loop(0, n_sub, lambda _, c: one_step(c, True), carry)
-        return steps, (carry[1] * dt, carry[0])
+        return steps, (carry[1] * dt, stack_state(carry[0]))
 
     def transient(y0):
         p0 = penetration(y0, coeffs.delta0)
-        carry = (y0, jnp.asarray(0), _Stats.start(p0), p0)
+        carry = (unstack_state(y0), jnp.asarray(0), _Stats.start(p0), p0)
         (y, _, stats, _), strobes = jax.lax.scan(revolution, carry, None, length=cfg.n_transient)
-        return y, stats, strobes
+        return stack_state(y), stats, strobes
 
     def record(y, stats):
         n0 = jnp.asarray(cfg.n_transient * cfg.steps_per_rev)
-        carry = (y, n0, stats.reset_window(), penetration(y, coeffs.delta0))
+        carry = (unstack_state(y), n0, stats.reset_window(), penetration(y, coeffs.delta0))
         length = cfg.n_record * cfg.samples_per_rev
         (y_final, _, stats, _), (ts, ys) = jax.lax.scan(sample, carry, None, length=length)
-        return ts, ys, y_final, stats, stats.contact_time / (cfg.n_record * period)
+        return ts, ys, stack_state(y_final), stats, stats.contact_time / (cfg.n_record * period)
 
     return transient, record
 
@@ -402,7 +524,7 @@ class SolverConfig(eqx.Module):
     samples_per_rev: int = eqx.field(static=True, default=256)
     steps_per_rev: int = eqx.field(static=True, default=256)
     contact: str = eqx.field(static=True, default="smooth")
-    adaptive: bool = eqx.field(static=True, default=False)
+    adaptive: bool | None = eqx.field(static=True, default=None)
     max_steps: int = eqx.field(static=True, default=4096)
     max_events: int = eqx.field(static=True, default=16)
     paper_max_iter: int = eqx.field(static=True, default=20)
@@ -420,12 +542,30 @@ class SolverConfig(eqx.Module):
         _check_config(self)
 
 
+def resolve_adaptive(contact: str, adaptive: bool | None) -> bool:
+    """Whether a solve is adaptive; `adaptive=None` means the mode's default: adaptive
+    (Tsit5 with located events) for "exact" and "smooth_then_exact", fixed RK4 otherwise."""
+    if adaptive is None:
+        return contact in ("exact", "smooth_then_exact")
+    return bool(adaptive)
+
+
+#: Fewest steps per revolution of the located exact scheme (its phase rotations need
+#: ω dt ≤ π/4).
+MIN_LOCATED_STEPS = 8
+
+
 def _check_config(cfg):
     def fail(name, value, allowed):
         raise ValueError(f"{name} = {value!r} is not allowed: must be {allowed}")
 
     if cfg.contact not in CONTACT_MODES:
         fail("contact", cfg.contact, "one of " + ", ".join(CONTACT_MODES))
+    if cfg.adaptive is not None and not isinstance(cfg.adaptive, bool | np.bool_):
+        fail("adaptive", cfg.adaptive, "True, False or None")
+    adaptive = resolve_adaptive(cfg.contact, cfg.adaptive)
+    if cfg.contact == "paper" and adaptive:
+        fail("adaptive", cfg.adaptive, "False or None with contact='paper' (fixed RK4 steps)")
     for name in (
         "n_transient",
         "n_record",
@@ -444,12 +584,16 @@ def _check_config(cfg):
             cfg.steps_per_rev,
             f"a multiple of samples_per_rev = {cfg.samples_per_rev}",
         )
-    if cfg.contact in ("exact", "smooth_then_exact") and cfg.steps_per_rev != cfg.samples_per_rev:
+    exact_mode = cfg.contact in ("exact", "smooth_then_exact")
+    if exact_mode and adaptive and cfg.steps_per_rev != cfg.samples_per_rev:
         fail(
             "steps_per_rev",
             cfg.steps_per_rev,
-            "equal to samples_per_rev in exact modes (steps adapt)",
+            "equal to samples_per_rev in adaptive exact modes (steps adapt)",
         )
+    if exact_mode and not adaptive and cfg.steps_per_rev < MIN_LOCATED_STEPS:
+        allowed = f">= {MIN_LOCATED_STEPS} in fixed-step exact modes"
+        fail("steps_per_rev", cfg.steps_per_rev, allowed)
     for name in ("epsilon", "rtol", "atol", "root_tol", "paper_tolerance"):
         value = getattr(cfg, name)
         if not isinstance(value, jax.core.Tracer) and not bool(jnp.all(value > 0)):
@@ -460,17 +604,23 @@ def _check_config(cfg):
 def _simulate(params: RotorParams, omega, y0, cfg: SolverConfig) -> Solution:
     coeffs = Coefficients.from_params(params)
     smooth = SmoothContact(cfg.epsilon)
-    if cfg.contact == "smooth" and cfg.adaptive:
+    adaptive = resolve_adaptive(cfg.contact, cfg.adaptive)
+    if cfg.contact == "smooth" and adaptive:
         strobes, ts, ys, y_final, stats, fraction = _adaptive_run(coeffs, omega, y0, smooth, cfg)
     else:
         if cfg.contact in ("smooth", "smooth_then_exact"):
-            transient, record = _fixed_step_solver(coeffs, omega, smooth, cfg, paper=False)
+            transient, record = _fixed_step_solver(coeffs, omega, smooth, cfg)
         elif cfg.contact == "paper":
-            transient, record = _fixed_step_solver(coeffs, omega, ExactContact(), cfg, paper=True)
-        else:
+            transient, record = _fixed_step_solver(coeffs, omega, ExactContact(), cfg, "paper")
+        elif adaptive:
             transient, record = _exact_solver(coeffs, omega, cfg)
+        else:
+            transient, record = _fixed_step_solver(coeffs, omega, ExactContact(), cfg, "located")
         if cfg.contact == "smooth_then_exact":
-            _, record = _exact_solver(coeffs, omega, cfg)
+            if adaptive:
+                _, record = _exact_solver(coeffs, omega, cfg)
+            else:
+                _, record = _fixed_step_solver(coeffs, omega, ExactContact(), cfg, "located")
         y, stats, strobes = transient(y0)
         ts, ys, y_final, stats, fraction = record(y, stats)
     n_strobe = cfg.samples_per_rev
@@ -531,7 +681,7 @@ def simulate(
     samples_per_rev: int = 256,
     steps_per_rev: int | None = None,
     contact: ContactMode = "smooth",
-    adaptive: bool = False,
+    adaptive: bool | None = None,
     epsilon: ArrayLike = DEFAULT_EPSILON,
     rtol: ArrayLike = 1e-10,
     atol: ArrayLike = 1e-13,
@@ -547,12 +697,16 @@ def simulate(
     - `"smooth"`: the smoothed law of width `epsilon` (m), by fixed-step RK4 with
       `steps_per_rev` steps per revolution, or by Tsit5 with PID control (`adaptive=True`,
       `rtol`, `atol`, `max_steps` in total, default 1000 per revolution);
-    - `"exact"`: the piecewise Eq. (20), each sample interval solved by Tsit5 with PID
-      control; contact onset and loss are `diffrax.Event`s located to `root_tol` (s), at
-      most `max_events` per interval and `max_steps` (default 4096) per segment;
+    - `"exact"`: the piecewise Eq. (20) with every contact onset and loss located. By
+      default (`adaptive=None` or `True`) each sample interval is solved by Tsit5 with PID
+      control and the changes are `diffrax.Event`s located to `root_tol` (s), at most
+      `max_events` per interval and `max_steps` (default 4096) per segment. With
+      `adaptive=False` it takes `steps_per_rev` fixed RK4 steps per revolution and splits
+      each step that changes contact at the crossing (4th order; much faster under `vmap`);
     - `"paper"`: fixed-step RK4 of the exact law with the Eq. (28)–(29) correction,
       tolerance `paper_tolerance` (m);
-    - `"smooth_then_exact"`: the transient smooth, the recorded window exact.
+    - `"smooth_then_exact"`: the transient smooth by fixed RK4, the recorded window exact
+      (adaptive or located fixed steps, as for `"exact"`).
 
     Works under `jax.vmap` over `omega`, `y0` and any field of `params`; failures are
     reported in `Solution.status`, never raised.
@@ -560,7 +714,8 @@ def simulate(
     if steps_per_rev is None:
         steps_per_rev = samples_per_rev
     if max_steps is None:
-        max_steps = 1000 * (n_transient + n_record) if adaptive else 4096
+        smooth_adaptive = contact == "smooth" and adaptive is True
+        max_steps = 1000 * (n_transient + n_record) if smooth_adaptive else 4096
     cfg = SolverConfig(
         n_transient=n_transient, n_record=n_record, samples_per_rev=samples_per_rev,
         steps_per_rev=steps_per_rev, contact=contact, adaptive=adaptive, max_steps=max_steps,
@@ -572,7 +727,7 @@ def simulate(
         raise ValueError(
             f"omega = {np.asarray(omega).tolist()!r} is not allowed: must be > 0 rad/s"
         )
-    if contact in ("smooth", "paper", "smooth_then_exact") and not adaptive:
+    if contact == "smooth_then_exact" or not resolve_adaptive(contact, adaptive):
         _check_rk4_stability(params, omega, steps_per_rev)
     y0 = jnp.zeros(8) if y0 is None else jnp.asarray(y0, dtype=float)
     if y0.shape[-1:] != (8,):

@@ -7,8 +7,11 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 import rotorjax as rj
+from rotorjax._solve import _hermite_crossing
 from rotorjax._vector_field import Coefficients, coefficient_field
 
 # --- no-rub linear response ------------------------------------------------------------------
@@ -78,6 +81,8 @@ def onset_times():
     for mode in ("exact", "paper"):
         sol = rj.simulate(params, omega, contact=mode, n_transient=1, n_record=1)
         out[mode] = float(sol.first_contact_time)
+    located = rj.simulate(params, omega, contact="exact", adaptive=False, n_transient=1, n_record=1)
+    out["located"] = float(located.first_contact_time)
     return out
 
 
@@ -90,6 +95,10 @@ def test_reference_onset_is_converged():
 
 def test_exact_first_onset_agrees_with_reference_to_1e_9_s(onset_times):
     assert abs(onset_times["exact"] - onset_times["reference"]) < 1e-9
+
+
+def test_located_fixed_step_first_onset_agrees_with_reference_to_1e_9_s(onset_times):
+    assert abs(onset_times["located"] - onset_times["reference"]) < 1e-9
 
 
 def test_paper_scheme_onset_error_is_reported_and_larger_than_events(onset_times):
@@ -123,6 +132,70 @@ def test_smooth_converges_to_exact_through_repeated_rub_at_rate_two():
     rates = np.diff(np.log(errors)) / np.diff(np.log(epsilons))
     np.testing.assert_allclose(rates, 2.0, atol=0.03)
     print("smooth-exact state error (m) at eps =", np.asarray(epsilons), ":", errors)
+
+
+# --- exact contact by fixed RK4 steps, each crossing located ---------------------------------
+
+LOCATED_STEPS = (128, 256, 512)
+
+
+@pytest.fixture(scope="module")
+def located_runs():
+    """Four revolutions from rest at the partial-rub point (7 onsets and losses): located
+    fixed steps, plain RK4 of the exact law (the paper scheme with γ = 1 m never corrects)
+    and a tight event-located adaptive reference."""
+    params, omega = rj.RotorParams(beta=PARTIAL_RUB["beta"]), PARTIAL_RUB["omega"]
+    kwargs = dict(n_transient=0, n_record=4, samples_per_rev=64)
+    reference = rj.simulate(
+        params, omega, contact="exact", adaptive=True, rtol=1e-12, atol=1e-15, **kwargs
+    )
+
+    def error(sol):
+        return float(np.max(np.abs(sol.ys[:, :4] - reference.ys[:, :4])))
+
+    located = {
+        n: rj.simulate(params, omega, contact="exact", adaptive=False, steps_per_rev=n, **kwargs)
+        for n in LOCATED_STEPS
+    }
+    plain = rj.simulate(
+        params, omega, contact="paper", paper_tolerance=1.0, steps_per_rev=512, **kwargs
+    )
+    return dict(
+        reference=reference, located=located, located_error={n: error(located[n]) for n in located},
+        plain_error=error(plain),
+    )  # fmt: skip
+
+
+def test_located_exact_converges_at_fourth_order_through_repeated_rub(located_runs):
+    errors = np.array([located_runs["located_error"][n] for n in LOCATED_STEPS])
+    print("located exact state error (m) at", LOCATED_STEPS, "steps/rev:", errors)
+    np.testing.assert_allclose(np.log2(errors[:-1] / errors[1:]), 4.0, atol=0.15)
+
+
+def test_located_exact_sees_every_contact_change(located_runs):
+    changes = int(located_runs["reference"].n_contact_changes)
+    assert changes == 7
+    for sol in located_runs["located"].values():
+        assert int(sol.n_contact_changes) == changes and sol.status_name == "success"
+
+
+def test_locating_crossings_beats_plain_rk4_of_the_exact_law(located_runs):
+    # Through the kink at p = 0 plain RK4 drops to about 2nd order.
+    located, plain = located_runs["located_error"][512], located_runs["plain_error"]
+    print(f"at 512 steps/rev: located {located:.2e} m, plain RK4 {plain:.2e} m")
+    assert located < plain / 20
+
+
+@settings(max_examples=100, deadline=None)
+@given(root=st.floats(0.01, 0.99), curvature=st.floats(-0.9, 0.9), scale=st.floats(1e-9, 1e-3))
+def test_hermite_crossing_recovers_the_root_of_a_cubic(root, curvature, scale):
+    # p(θ) = scale (θ − root)(1 + curvature θ)² has one root in [0, 1]; its cubic Hermite
+    # interpolant is p itself, so the located crossing must be that root.
+    h = 1e-4
+    p = lambda x: scale * (x - root) * (1 + curvature * x) ** 2  # noqa: E731
+    dp = jax.grad(p)
+    theta = _hermite_crossing(p(0.0), dp(0.0) / h, p(1.0), dp(1.0) / h, h)
+    np.testing.assert_allclose(float(theta), root, atol=1e-12)
 
 
 FULL_RUB = dict(beta=0.0, omega=500.0)  # period-1 full annular rub, p ≈ 75 µm
@@ -268,6 +341,8 @@ def test_public_simulate_does_not_recompile_for_new_values(caplog):
     (dict(samples_per_rev=64, steps_per_rev=100), "steps_per_rev"),
     (dict(epsilon=0.0), "epsilon"),
     (dict(y0=jnp.zeros(4)), "y0"),
+    (dict(contact="paper", adaptive=True), "adaptive"),
+    (dict(contact="exact", adaptive=False, samples_per_rev=4), "steps_per_rev"),
 ])  # fmt: skip
 def test_simulate_rejects_bad_input(kwargs, match):
     kwargs = {"omega": 100.0, **kwargs}
