@@ -16,30 +16,35 @@ import numpy as np
 
 from ._worker import CHECK_OMEGAS, W9
 
+#: The check speeds with a periodic response, and the partial-rub one (rad/s).
+PERIODIC_CHECKS, PARTIAL_RUB_CHECK = (100.0, 500.0), 140.0
+
 #: (workload, implementation, devices, subset of speeds or None, repeats)
 FULL_PLAN = [
     ("W9", "smooth", 1, None, 3),
     ("W9", "smooth", 2, None, 3),
     ("W9", "numba", 1, None, 3),
-    ("W9", "paper", 2, 21, 3),
-    ("W9", "exact", 2, 9, 3),
+    ("W9", "paper", 2, None, 3),
+    ("W9", "exact", 2, None, 3),
+    ("W9", "exact-adaptive", 2, 9, 3),
     ("W9", "scipy", 1, 3, 3),
-    ("Wgrid", "smooth", 2, 802, 3),
+    ("Wgrid", "smooth", 2, None, 3),
     ("W1", "smooth", 1, None, 3),
     ("W1", "numba", 1, None, 3),
     ("W1", "paper", 1, None, 3),
     ("W1", "exact", 1, None, 3),
+    ("W1", "exact-adaptive", 1, None, 3),
 ]
 GPU_PLAN = [
     ("W9", "smooth", 1, None, 3),
-    ("W9", "exact", 1, None, 1),
+    ("W9", "exact", 1, None, 3),
     ("Wgrid", "smooth", 1, None, 2),
 ]
 QUICK_PLAN = [
     ("W9", "smooth", 1, 9, 1),
     ("W9", "smooth", 2, 9, 1),
     ("W9", "numba", 1, 9, 1),
-    ("W9", "exact", 1, 3, 1),
+    ("W9", "exact", 1, 9, 1),
     ("W9", "scipy", 1, 2, 1),
 ]
 
@@ -68,7 +73,7 @@ def _reference():
     ref = {}
     for w in CHECK_OMEGAS:
         sol = rj.simulate(
-            rj.RotorParams(), w, contact="exact", n_transient=W9["n_transient"],
+            rj.RotorParams(), w, contact="exact", adaptive=True, n_transient=W9["n_transient"],
             n_record=W9["n_record"], samples_per_rev=1, rtol=1e-12, atol=1e-15, max_events=64,
         )  # fmt: skip
         ref[str(w)] = np.asarray(sol.poincare[:, 1])
@@ -103,8 +108,11 @@ def main(argv=None):
         results.append(_run_worker(*item))
     ref = _reference()
     for r in results:
-        errors = [np.max(np.abs(np.asarray(v) - ref[k])) for k, v in r["checks"].items()]
-        r["max_error_m"] = float(max(errors)) if errors else float("nan")
+        errors = {k: float(np.max(np.abs(np.asarray(v) - ref[k]))) for k, v in r["checks"].items()}
+        r["errors_m"] = errors
+        periodic = [e for k, e in errors.items() if float(k) in PERIODIC_CHECKS]
+        r["max_error_m"] = max(periodic) if periodic else float("nan")
+        r["partial_rub_error_m"] = errors.get(str(PARTIAL_RUB_CHECK), float("nan"))
         full = {"W9": W9["n_omega"], "W1": 1, "Wgrid": 20_000}[r["workload"]]
         r["extrapolated"] = r["n_trajectories"] < full
         r["w_run_s"] = r["run_median_s"] * full / r["n_trajectories"]
@@ -124,8 +132,8 @@ def _table(results, base, machine):
         "",
         "| work | implementation | devices | trajectories run | compile (s) | run, median (s) "
         "| spread (s) | full-work run (s) | speed vs numba | peak memory (MB) "
-        "| max strobe error (m) |",
-        "|---|---|---|---|---|---|---|---|---|---|---|",
+        "| strobe error, periodic (m) | strobe error, partial rub (m) |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for r in results:
         numba = base.get(r["workload"])
@@ -135,7 +143,8 @@ def _table(results, base, machine):
         lines.append(
             f"| {r['workload']} | {r['impl']} | {r['devices']} | {r['n_trajectories']} "
             f"| {r['compile_s']:.1f} | {r['run_median_s']:.2f} | {spread} | {label} "
-            f"| {ratio:.2f}× | {r['peak_mb']:.0f} | {r['max_error_m']:.1e} |"
+            f"| {ratio:.2f}× | {r['peak_mb']:.0f} | {r['max_error_m']:.1e} "
+            f"| {r['partial_rub_error_m']:.1e} |"
         )
     return "\n".join(lines)
 

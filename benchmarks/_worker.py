@@ -18,8 +18,9 @@ WGRID = dict(
     omega=np.linspace(100.0, 900.0, 25), beta=np.linspace(0.0, 0.6, 4),
     E_coating=np.geomspace(1e9, 210e9, 10), k_s=np.geomspace(2e6, 200e6, 20),
 )  # fmt: skip
-#: Speeds of W9 where the response is periodic and accuracy is compared (rad/s).
-CHECK_OMEGAS = (100.0, 500.0)
+#: Speeds of W9 where accuracy is compared (rad/s): 100 (no rub) and 500 (full annular rub)
+#: are periodic; 140 is a partial rub with two contact changes per revolution.
+CHECK_OMEGAS = (100.0, 140.0, 500.0)
 
 
 def _omegas(spec):
@@ -52,8 +53,10 @@ def _jax_impl(spec, omegas):
     kwargs = dict(n_transient=W9["n_transient"], n_record=W9["n_record"], samples_per_rev=1)
     if mode in ("smooth", "paper"):
         kwargs.update(contact=mode, steps_per_rev=W9["steps"])
-    else:  # exact: one event-located stretch per revolution
-        kwargs.update(contact="exact", max_events=64)
+    elif mode == "exact":  # fixed RK4 steps, each contact change located and stepped to
+        kwargs.update(contact="exact", adaptive=False, steps_per_rev=W9["steps"])
+    else:  # exact-adaptive: Tsit5 with diffrax events, one stretch per revolution
+        kwargs.update(contact="exact", adaptive=True, max_events=64)
 
     def one(x):
         if x.ndim == 0:
@@ -120,8 +123,8 @@ def _scipy_impl(spec, omegas):
     return 0.0, times, poincare, 0
 
 
-IMPLS = {"smooth": _jax_impl, "exact": _jax_impl, "paper": _jax_impl, "numba": _numba_impl,
-         "scipy": _scipy_impl}  # fmt: skip
+IMPLS = {"smooth": _jax_impl, "exact": _jax_impl, "exact-adaptive": _jax_impl,
+         "paper": _jax_impl, "numba": _numba_impl, "scipy": _scipy_impl}  # fmt: skip
 
 
 def main():

@@ -11,7 +11,7 @@ import jax.numpy as jnp
 import numpy as np
 
 import rotorjax as rj
-from rotorjax._solve import _Stats, _update_stats, rk4_stepper
+from rotorjax._solve import _Stats, _update_stats, located_stepper, rk4_stepper, unstack_state
 from rotorjax._vector_field import Coefficients, penetration
 
 N_TRAJ, N_STEPS = 401, 2000
@@ -33,11 +33,17 @@ def _time(fn, *args):
     return best / (N_TRAJ * N_STEPS) * 1e6
 
 
-def _steps(contact, with_stats):
+def _steps(contact, with_stats, located=False):
     coeffs = Coefficients.from_params(rj.RotorParams())
 
     def one(omega, y0):
-        step, dt = rk4_stepper(coeffs, omega, contact, 256)
+        if located:
+            located_step, dt = located_stepper(coeffs, omega, contact, 256)
+
+            def step(n, y):
+                return located_step(n, y)[0]
+        else:
+            step, dt = rk4_stepper(coeffs, omega, contact, 256)
 
         def body(n, carry):
             y, stats = carry
@@ -48,7 +54,7 @@ def _steps(contact, with_stats):
             return y_new, stats
 
         stats = _Stats.start(penetration(y0, coeffs.delta0))
-        return jax.lax.fori_loop(0, N_STEPS, body, (y0, stats))[0]
+        return jax.lax.fori_loop(0, N_STEPS, body, (unstack_state(y0), stats))[0]
 
     return jax.vmap(one)
 
@@ -61,6 +67,10 @@ def main():
         ("RK4 + smooth contact + diagnostics (the W9 step)", _steps(rj.SmoothContact(), True)),
         ("RK4 + smooth contact", _steps(rj.SmoothContact(), False)),
         ("RK4 + exact contact", _steps(rj.ExactContact(), False)),
+        (
+            "RK4 + exact contact, crossings located (exact mode)",
+            _steps(rj.ExactContact(), False, True),
+        ),
         ("RK4, no contact force", _steps(_NoContact(), False)),
     ]
     print(f"{N_TRAJ} trajectories x {N_STEPS} steps, JAX {jax.__version__}, {jax.devices()}")

@@ -9,7 +9,7 @@ import xarray as xr
 from jaxtyping import ArrayLike
 
 from ._params import NUMERIC_FIELDS, RotorParams, with_field
-from ._solve import STATUS_NAMES, _check_rk4_stability, simulate
+from ._solve import STATUS_NAMES, _check_rk4_stability, resolve_adaptive, simulate
 from ._vector_field import STATE_NAMES
 
 #: Axis names a grid accepts besides the numeric `RotorParams` fields.
@@ -66,7 +66,8 @@ def param_changes(axes: Mapping[str, np.ndarray]) -> dict[str, np.ndarray]:
 def fixed_rk4_steps(simulate_kwargs) -> int | None:
     """Fixed RK4 steps per revolution that `simulate(**simulate_kwargs)` will take, or None."""
     contact = simulate_kwargs.get("contact", "smooth")
-    if simulate_kwargs.get("adaptive", False) or contact == "exact":
+    adaptive = resolve_adaptive(contact, simulate_kwargs.get("adaptive"))
+    if adaptive and contact in ("smooth", "exact"):
         return None
     spr = simulate_kwargs.get("samples_per_rev", 256)
     return simulate_kwargs.get("steps_per_rev") or spr

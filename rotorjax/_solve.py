@@ -198,7 +198,7 @@ def penetration_rate(y, delta0=None):
     return (dz * (y[4] - y[6]) + dy * (y[5] - y[7])) / jnp.where(delta > 0, delta, 1.0)
 
 
-def _hermite_crossing(p0, v0, p1, v1, h, n_iter=4):
+def _hermite_crossing(p0, v0, p1, v1, h, n_iter=6):
     """θ ∈ [0, 1] where the cubic Hermite interpolant of p(t) over a step of length h
     (values p0, p1 and slopes v0, v1 at its ends, p0 and p1 of opposite sign) vanishes.
 

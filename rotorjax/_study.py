@@ -147,7 +147,7 @@ def _parse(text, source):
     physical = {k: v for k, v in axes.items() if k != IC_AXIS}
     try:
         checked = check_axes(params, physical, rk4_steps=fixed_rk4_steps(solver))
-        if "lyapunov" in outputs and solver.get("adaptive", False):
+        if "lyapunov" in outputs and fixed_rk4_steps(solver) is None:
             # The exponent always takes fixed RK4 steps, even after an adaptive solve.
             steps = solver.get("steps_per_rev") or solver.get("samples_per_rev", 256)
             grid_params = params.replace(**param_changes(checked))
@@ -181,7 +181,7 @@ def _solver(table, fail):
     _check_keys(table, tuple(_SOLVER_DEFAULTS), "solver.", fail)
     for key, value in table.items():
         default = _SOLVER_DEFAULTS[key]
-        if isinstance(default, bool):
+        if isinstance(default, bool) or key == "adaptive":  # adaptive: true, false or unset
             ok, kind = isinstance(value, bool), "true or false"
         elif isinstance(default, str):
             ok, kind = isinstance(value, str), "a string"

@@ -244,7 +244,8 @@ def test_smooth_contact_validates_epsilon():
 def test_coulomb_components_equal_general_components_with_tangential_mu_normal(dz, dy, normal, mu):
     expected = rj.contact_force_components(dz, dy, normal, mu * normal)
     got = rj._contact.coulomb_force_components(dz, dy, normal, mu)
-    np.testing.assert_allclose(got, expected, rtol=1e-14, atol=1e-300)
+    # Each component is a difference of terms of size F_N, rounded in a different order.
+    np.testing.assert_allclose(got, expected, rtol=1e-14, atol=4e-16 * normal)
 
 
 @settings(max_examples=300, deadline=None)
