@@ -1,4 +1,4 @@
-"""rotorjax benchmarks: python -m benchmarks [--quick] [--out FILE].
+"""rotorjax benchmarks: python -m benchmarks [--quick | --gpu] [--out FILE] [--table FILE].
 
 Every measurement runs in a fresh process (so compile time and peak memory are its own);
 speeds are compared as ratios within this one run. See BENCHMARKS.md.
@@ -100,7 +100,12 @@ def main(argv=None):
     parser.add_argument("--quick", action="store_true", help="small subsets, one repeat (smoke)")
     parser.add_argument("--gpu", action="store_true", help="W9 and Wgrid on the default device")
     parser.add_argument("--out", default="benchmarks/results/latest.json")
+    parser.add_argument("--table", metavar="FILE", help="print the table of a results file")
     args = parser.parse_args(argv)
+    if args.table:
+        report = json.loads(Path(args.table).read_text())
+        print(_table(report["results"], _numba_times(report["results"]), report["machine"]))
+        return
     plan = QUICK_PLAN if args.quick else GPU_PLAN if args.gpu else FULL_PLAN
     results = []
     for item in plan:
@@ -116,14 +121,18 @@ def main(argv=None):
         full = {"W9": W9["n_omega"], "W1": 1, "Wgrid": 20_000}[r["workload"]]
         r["extrapolated"] = r["n_trajectories"] < full
         r["w_run_s"] = r["run_median_s"] * full / r["n_trajectories"]
+    report = {"machine": _machine(), "results": results}
+    Path(args.out).parent.mkdir(parents=True, exist_ok=True)
+    Path(args.out).write_text(json.dumps(report, indent=1))
+    print(_table(results, _numba_times(results), report["machine"]))
+
+
+def _numba_times(results):
     base = {}
     for r in results:
         if r["impl"] == "numba":
             base.setdefault(r["workload"], r["w_run_s"])
-    report = {"machine": _machine(), "results": results}
-    Path(args.out).parent.mkdir(parents=True, exist_ok=True)
-    Path(args.out).write_text(json.dumps(report, indent=1))
-    print(_table(results, base, report["machine"]))
+    return base
 
 
 def _table(results, base, machine):
@@ -137,14 +146,18 @@ def _table(results, base, machine):
     ]
     for r in results:
         numba = base.get(r["workload"])
-        ratio = numba / r["w_run_s"] if numba else float("nan")
+        ratio = f"{numba / r['w_run_s']:.2f}×" if numba else "–"
         spread = f"{min(r['run_s']):.2f}–{max(r['run_s']):.2f}"
-        label = f"{r['w_run_s']:.1f}" + (" (extrapolated)" if r["extrapolated"] else "")
+        seconds = r["w_run_s"]
+        label = f"{seconds:.1f}" if seconds >= 1 else f"{seconds:.2f}"
+        label += " (extrapolated)" if r["extrapolated"] else ""
+        periodic, partial = (
+            "–" if np.isnan(e) else f"{e:.1e}" for e in (r["max_error_m"], r["partial_rub_error_m"])
+        )
         lines.append(
             f"| {r['workload']} | {r['impl']} | {r['devices']} | {r['n_trajectories']} "
             f"| {r['compile_s']:.1f} | {r['run_median_s']:.2f} | {spread} | {label} "
-            f"| {ratio:.2f}× | {r['peak_mb']:.0f} | {r['max_error_m']:.1e} "
-            f"| {r['partial_rub_error_m']:.1e} |"
+            f"| {ratio} | {r['peak_mb']:.0f} | {periodic} | {partial} |"
         )
     return "\n".join(lines)
 
