@@ -36,15 +36,21 @@ def _add_solver_options(p):
     from ._solve import CONTACT_MODES
 
     p.add_argument("--contact", choices=CONTACT_MODES, default="smooth")
+    p.add_argument(
+        "--adaptive", choices=("auto", "yes", "no"), default="auto",
+        help="adaptive steps (auto: the mode's default; 'exact' with 'no': fixed RK4 steps, "
+        "each contact change located)",
+    )  # fmt: skip
     p.add_argument("--n-transient", type=int, default=300, help="transient revolutions")
     p.add_argument("--n-record", type=int, default=64, help="recorded revolutions")
     p.add_argument("--samples-per-rev", type=int, default=256)
 
 
 def _solver_kwargs(args):
+    adaptive = {"auto": None, "yes": True, "no": False}[args.adaptive]
     return dict(
-        contact=args.contact, n_transient=args.n_transient, n_record=args.n_record,
-        samples_per_rev=args.samples_per_rev,
+        contact=args.contact, adaptive=adaptive, n_transient=args.n_transient,
+        n_record=args.n_record, samples_per_rev=args.samples_per_rev,
     )  # fmt: skip
 
 

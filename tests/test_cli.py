@@ -38,6 +38,7 @@ def test_first_rub_json(capsys):
         (["simulate", "--omega", "-5"], "omega"),
         (["simulate", "--omega", "100", "--k-s", "-1"], "RotorParams.k_s = -1.0"),
         (["simulate", "--omega", "100", "--beta", "1.2"], "RotorParams.beta"),
+        (["simulate", "--omega", "100", "--contact", "paper", "--adaptive", "yes"], "adaptive"),
     ],
 )
 def test_bad_input_exits_2_with_a_clear_message(capsys, argv, message):
