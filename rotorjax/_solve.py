@@ -113,7 +113,7 @@ def _update_stats(stats, p_prev, p_new, t_prev, t_new, record, t_located=None):
 
 # --- fixed steps (smooth, paper and located exact modes) ----------------------------------
 # The fixed-step loops carry the state as a tuple of its 8 components: under `vmap` each is
-# then a contiguous batch array, which lets XLA vectorize the step (3–4× faster than an
+# then a contiguous batch array, which lets XLA vectorize the step (up to 3.8× faster than an
 # (batch, 8) array on CPU).
 
 
@@ -191,7 +191,7 @@ def rk4_stepper(coeffs, omega, contact, steps_per_rev):
     return step, dt
 
 
-def penetration_rate(y, delta0=None):
+def penetration_rate(y):
     """dp/dt (m/s) from the state alone: (dz dż + dy dẏ)/δ, with δ kept off 0."""
     dz, dy = y[0] - y[2], y[1] - y[3]
     delta = jnp.sqrt(dz * dz + dy * dy)
