@@ -159,9 +159,9 @@ def _small_angle_cos_sin(x):
     """(cos x, sin x) by their Taylor series to x¹⁸, exact in float64 for |x| ≤ π/4."""
     x2 = x * x
     cos, sin = 1.0, 1.0
-    for k in range(9, 0, -1):  # Horner, innermost term first
-        cos = 1.0 - x2 / ((2 * k - 1) * (2 * k)) * cos
-        sin = 1.0 - x2 / ((2 * k) * (2 * k + 1)) * sin
+    for k in range(9, 0, -1):  # Horner, innermost term first; multiplies, no divisions
+        cos = 1.0 - x2 * (1.0 / ((2 * k - 1) * (2 * k))) * cos
+        sin = 1.0 - x2 * (1.0 / ((2 * k) * (2 * k + 1))) * sin
     return cos, x * sin
 
 

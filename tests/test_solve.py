@@ -11,7 +11,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import rotorjax as rj
-from rotorjax._solve import _hermite_crossing
+from rotorjax._solve import _hermite_crossing, _small_angle_cos_sin
 from rotorjax._vector_field import Coefficients, coefficient_field
 
 # --- no-rub linear response ------------------------------------------------------------------
@@ -368,3 +368,10 @@ def test_too_few_rk4_steps_for_a_stiff_support_is_refused_before_compute():
     assert rj._solve.min_steps_per_rev(params, 100.0) == 105
     with pytest.raises(ValueError, match=r"steps_per_rev = 64 is too few .* must be >= 105"):
         rj.simulate(params, 100.0, samples_per_rev=64)
+
+
+def test_small_angle_rotation_matches_cos_and_sin_up_to_an_eighth_turn():
+    x = jnp.linspace(-jnp.pi / 4, jnp.pi / 4, 10001)
+    cos, sin = _small_angle_cos_sin(x)
+    np.testing.assert_allclose(cos, jnp.cos(x), rtol=0, atol=3e-16)
+    np.testing.assert_allclose(sin, jnp.sin(x), rtol=0, atol=3e-16)
