@@ -1,8 +1,22 @@
-"""Record the Poincaré samples of every solver path (run before the solver refactor)."""
-import json, sys
-import jax, numpy as np
+"""Record the Poincaré samples of every solver path, as hex floats.
+
+`solver_paths_before_refactor.json` was made by this script on the commit before the solver
+family (`rotorjax/_solver/`) was introduced:
+
+    python tests/data/record_solver_paths.py tests/data/solver_paths_before_refactor.json
+
+`tests/test_solver_paths.py` holds today's code to it.
+"""
+
+import json
+import sys
+
+import jax
+import numpy as np
+
 import rotorjax as rj
 
+#: One short rubbing trajectory per solver path (8 contact changes in every one).
 PATHS = {
     "smooth_rk4": dict(contact="smooth", samples_per_rev=4, steps_per_rev=128),
     "smooth_adaptive": dict(contact="smooth", adaptive=True, samples_per_rev=16, max_steps=100000),
@@ -10,21 +24,40 @@ PATHS = {
     "exact_located": dict(contact="exact", adaptive=False, samples_per_rev=4, steps_per_rev=128),
     "paper": dict(contact="paper", samples_per_rev=4, steps_per_rev=128),
     "smooth_then_exact_events": dict(contact="smooth_then_exact", samples_per_rev=32),
-    "smooth_then_exact_located": dict(contact="smooth_then_exact", adaptive=False, samples_per_rev=4, steps_per_rev=128),
+    "smooth_then_exact_located": dict(
+        contact="smooth_then_exact", adaptive=False, samples_per_rev=4, steps_per_rev=128
+    ),
 }
-y0 = np.zeros(8); y0[0] = 2.3e-3; y0[5] = 0.3
-params = rj.RotorParams(beta=0.0)
-out = {"jax": jax.__version__, "jaxlib": jax.lib.__version__ if hasattr(jax.lib, "__version__") else "", "omega": 140.0, "y0": y0.tolist(), "n_transient": 6, "n_record": 3, "paths": {}}
-for name, kw in PATHS.items():
-    sol = rj.simulate(params, 140.0, y0=y0, n_transient=6, n_record=3, **kw)
-    rec = {"settings": kw,
-           "poincare": [float(v).hex() for v in np.asarray(sol.poincare).ravel()],
-           "transient_poincare": [float(v).hex() for v in np.asarray(sol.transient_poincare).ravel()],
-           "contact_fraction": float(sol.contact_fraction).hex(),
-           "max_penetration": float(sol.max_penetration).hex(),
-           "n_contact_changes": int(sol.n_contact_changes),
-           "first_contact_time": float(sol.first_contact_time).hex(),
-           "status": int(sol.status)}
-    print(name, sol.status_name, int(sol.n_contact_changes), float(sol.max_penetration), float(sol.contact_fraction), float(sol.first_contact_time))
-    out["paths"][name] = rec
-json.dump(out, open(sys.argv[1], "w"), indent=1)
+OMEGA, N_TRANSIENT, N_RECORD = 140.0, 6, 3
+Y0 = (2.3e-3, 0.0, 0.0, 0.0, 0.0, 0.3, 0.0, 0.0)
+
+
+def _hex(values):
+    return [float(v).hex() for v in np.asarray(values).ravel()]
+
+
+def record():
+    params = rj.RotorParams(beta=0.0)
+    out = {"jax": jax.__version__, "omega": OMEGA, "y0": list(Y0), "n_transient": N_TRANSIENT,
+           "n_record": N_RECORD, "paths": {}}  # fmt: skip
+    for name, settings in PATHS.items():
+        sol = rj.simulate(
+            params, OMEGA, y0=np.asarray(Y0), n_transient=N_TRANSIENT, n_record=N_RECORD,
+            **settings,
+        )  # fmt: skip
+        out["paths"][name] = {
+            "settings": settings,
+            "poincare": _hex(sol.poincare),
+            "transient_poincare": _hex(sol.transient_poincare),
+            "contact_fraction": float(sol.contact_fraction).hex(),
+            "max_penetration": float(sol.max_penetration).hex(),
+            "n_contact_changes": int(sol.n_contact_changes),
+            "first_contact_time": float(sol.first_contact_time).hex(),
+            "status": int(sol.status),
+        }
+    return out
+
+
+if __name__ == "__main__":
+    with open(sys.argv[1], "w") as f:
+        json.dump(record(), f, indent=1)
