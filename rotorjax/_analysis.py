@@ -1,4 +1,4 @@
-"""Nonlinear-dynamics analysis: rub form, motion type, Lyapunov exponents, spectra, shooting."""
+"""Nonlinear-dynamics analysis: Lyapunov exponents, full spectra, periodic orbits (shooting)."""
 
 from collections.abc import Callable
 
@@ -9,129 +9,18 @@ import numpy as np
 import optimistix as optx
 from jaxtyping import Array, ArrayLike, Bool, Complex, Float, Int
 
-from ._contact import DEFAULT_EPSILON, SmoothContact
+from ._contact import SmoothContact
 from ._params import RotorParams
-from ._solve import Solution, rk4_stepper, stack_state, unstack_state
+from ._solution import Solution, status_from_optimistix
+from ._solver import (
+    SOLVER_DEFAULTS,
+    AbstractFixedStep,
+    FixedRK4,
+    LocatedExact,
+    PaperRK4,
+    SolverConfig,
+)
 from ._vector_field import Coefficients
-
-#: Rub forms, indexed by the codes `rub_form_code` returns.
-RUB_FORMS = ("no_rub", "partial_rub", "full_annular_rub")
-#: Motion types, indexed by the codes `motion_code` returns: period-n is code n − 1.
-MAX_PERIOD = 8
-MOTIONS = (*(f"period-{n}" for n in range(1, MAX_PERIOD + 1)), "quasi-periodic", "chaotic")
-QUASI_PERIODIC, CHAOTIC = MAX_PERIOD, MAX_PERIOD + 1
-
-#: Full annular rub: contact over at least this share of the window, and never lost.
-FULL_CONTACT_FRACTION = 0.999
-#: Stroboscopic samples n revolutions apart that agree within this (m) make period-n.
-PERIOD_ATOL = 1e-8
-#: A non-periodic response is chaotic when its largest Lyapunov exponent exceeds this many
-#: times the finite-time resolution 1/(n_rev T) of the estimate.
-CHAOS_RESOLUTIONS = 5.0
-
-
-def rub_form_code(
-    contact_fraction: ArrayLike,
-    n_contact_changes: ArrayLike,
-    *,
-    full_fraction: float = FULL_CONTACT_FRACTION,
-) -> Int[Array, "*batch"]:
-    """0 no rub (no contact in the window), 2 full annular rub (contact share ≥
-    `full_fraction` and no loss of contact), 1 partial rub (anything between)."""
-    fraction = jnp.asarray(contact_fraction)
-    full = (fraction >= full_fraction) & (jnp.asarray(n_contact_changes) == 0)
-    return jnp.where(fraction <= 0, 0, jnp.where(full, 2, 1))
-
-
-def rub_form(sol: Solution):
-    """The rub form of a trajectory, a string (or NumPy array of strings for a batch)."""
-    return _names(RUB_FORMS, rub_form_code(sol.contact_fraction, sol.n_contact_changes))
-
-
-def _names(table, codes):
-    names = np.asarray(table)[np.asarray(codes)]
-    return str(names) if names.ndim == 0 else names
-
-
-def stroboscopic_period(
-    poincare: Float[ArrayLike, "*batch n_samples dim"],
-    *,
-    atol: float = PERIOD_ATOL,
-    max_period: int = MAX_PERIOD,
-    components: slice | None = slice(0, 4),
-) -> Int[Array, "*batch"]:
-    """Smallest n ≤ `max_period` with |P_{k+n} − P_k| ≤ `atol` for every sample pair, else 0.
-
-    `components` picks what is compared (default the four displacements, m).
-    """
-    samples = jnp.asarray(poincare)
-    if components is not None:
-        samples = samples[..., components]
-    n_samples = samples.shape[-2]
-    if n_samples < 2:
-        raise ValueError(f"need at least 2 stroboscopic samples, got {n_samples}")
-    periods = []
-    for n in range(1, min(max_period, n_samples - 1) + 1):
-        gap = jnp.max(jnp.abs(samples[..., n:, :] - samples[..., :-n, :]), axis=(-1, -2))
-        periods.append(gap <= atol)
-    ok = jnp.stack(periods, axis=-1)
-    return jnp.where(jnp.any(ok, axis=-1), jnp.argmax(ok, axis=-1) + 1, 0)
-
-
-def chaos_threshold(omega: ArrayLike, n_rev: int) -> Float[Array, "*batch"]:
-    """The exponent (1/s) above which `motion_code` calls a response chaotic:
-    `CHAOS_RESOLUTIONS` / (n_rev T) for an estimate over `n_rev` revolutions of T = 2π/ω."""
-    return CHAOS_RESOLUTIONS * jnp.asarray(omega) / (2 * jnp.pi * n_rev)
-
-
-#: A window whose n-revolution gaps decay exponentially (log-gap against revolution correlates
-#: below SETTLING_CORRELATION), by at least SETTLING_FACTOR over the window, and end below
-#: SETTLING_ATOL (m), is still settling onto a period-n orbit.
-SETTLING_FACTOR, SETTLING_CORRELATION, SETTLING_ATOL = 2.0, -0.95, 1e-4
-
-
-def settling_period(
-    poincare: Float[ArrayLike, "*batch n_samples 8"], *, max_period: int = MAX_PERIOD
-) -> Int[Array, "*batch"]:
-    """Smallest n whose gaps |P_{k+n} − P_k| (displacements) decay exponentially over the
-    window (see `SETTLING_FACTOR`, `SETTLING_CORRELATION`, `SETTLING_ATOL`), else 0.
-
-    Light damping makes 300 revolutions too short at high speed; such a response is settling
-    onto a period-n orbit, not quasi-periodic. On a torus the gaps do not trend.
-    """
-    samples = jnp.asarray(poincare)[..., :4]
-    n_samples = samples.shape[-2]
-    found = []
-    for n in range(1, min(max_period, n_samples // 4) + 1):
-        gaps = jnp.max(jnp.abs(samples[..., n:, :] - samples[..., :-n, :]), axis=-1)
-        log_gap = jnp.log(gaps + 1e-300)
-        k = jnp.arange(gaps.shape[-1], dtype=float)
-        k_c = k - k.mean()
-        g_c = log_gap - log_gap.mean(axis=-1, keepdims=True)
-        slope = jnp.sum(k_c * g_c, axis=-1) / jnp.sum(k_c**2)
-        corr = jnp.sum(k_c * g_c, axis=-1) / jnp.sqrt(jnp.sum(k_c**2) * jnp.sum(g_c**2, axis=-1))
-        decays = -slope * (k[-1] - k[0]) >= jnp.log(SETTLING_FACTOR)
-        found.append(decays & (corr <= SETTLING_CORRELATION) & (gaps[..., -1] <= SETTLING_ATOL))
-    if not found:
-        return jnp.zeros(samples.shape[:-2], dtype=int)
-    ok = jnp.stack(found, axis=-1)
-    return jnp.where(jnp.any(ok, axis=-1), jnp.argmax(ok, axis=-1) + 1, 0)
-
-
-def motion_code(
-    period: ArrayLike, lyapunov: ArrayLike, threshold: ArrayLike
-) -> Int[Array, "*batch"]:
-    """Code into `MOTIONS`: period-n if `period` = n > 0, else chaotic when the largest
-    Lyapunov exponent exceeds `threshold` (see `chaos_threshold`), else quasi-periodic."""
-    period = jnp.asarray(period)
-    aperiodic = jnp.where(jnp.asarray(lyapunov) > threshold, CHAOTIC, QUASI_PERIODIC)
-    return jnp.where(period > 0, period - 1, aperiodic)
-
-
-def motion_name(code):
-    """Names of `motion_code` codes."""
-    return _names(MOTIONS, code)
-
 
 # --- Lyapunov exponents ------------------------------------------------------------------
 
@@ -158,38 +47,88 @@ def map_lyapunov_exponent(
     return jnp.sum(logs) / n_iter
 
 
-def _revolution_map(params, omega, steps_per_rev, epsilon, n_rev=1):
-    """The stroboscopic map: `n_rev` revolutions of fixed-step RK4 from phase 0."""
-    step, _ = rk4_stepper(
-        Coefficients.from_params(params), omega, SmoothContact(epsilon), steps_per_rev
+#: The fixed-step scheme of each contact law that Lyapunov exponents and shooting use.
+MAP_CONTACTS = ("smooth", "exact", "paper")
+
+
+def map_scheme(contact: str, epsilon) -> AbstractFixedStep:
+    """The fixed-step scheme of `contact` (`MAP_CONTACTS`): `FixedRK4` of the smoothed law
+    of width `epsilon`, `LocatedExact`, or `PaperRK4`."""
+    if contact == "smooth":
+        return FixedRK4(SmoothContact(epsilon))
+    if contact == "exact":
+        return LocatedExact()
+    if contact == "paper":
+        return PaperRK4()
+    raise ValueError(
+        f"contact = {contact!r} is not allowed: must be one of {', '.join(MAP_CONTACTS)}"
     )
 
-    def strobe_map(y):
-        return stack_state(jax.lax.fori_loop(0, n_rev * steps_per_rev, step, unstack_state(y)))
 
-    return strobe_map
+def revolution_map(scheme: AbstractFixedStep, params, omega, steps_per_rev, cfg, n_rev=1):
+    """The stroboscopic map y(0) → y(n_rev T) of `scheme` at `steps_per_rev` steps."""
+    coeffs = Coefficients.from_params(params)
+    return scheme.revolution_map(coeffs, omega, steps_per_rev, cfg, n_rev=n_rev)
+
+
+def smooth_revolution_map(params, omega, steps_per_rev, epsilon, n_rev=1):
+    """The stroboscopic map of fixed-step RK4 of the smoothed law of width `epsilon`."""
+    scheme = FixedRK4(SmoothContact(epsilon))
+    cfg = _map_config(steps_per_rev, epsilon)
+    return revolution_map(scheme, params, omega, steps_per_rev, cfg, n_rev=n_rev)
+
+
+def _map_config(steps_per_rev, epsilon):
+    return SolverConfig(samples_per_rev=steps_per_rev, epsilon=epsilon)
+
+
+def scheme_lyapunov_exponent(scheme, params, omega, y0, cfg, *, n_rev, n_discard=10):
+    """Largest Lyapunov exponent (1/s) of `scheme`'s stroboscopic map at `cfg.steps`
+    steps per revolution, from `y0` at t = 0 (traceable)."""
+    strobe_map = revolution_map(scheme, params, omega, cfg.steps, cfg)
+    per_rev = map_lyapunov_exponent(strobe_map, y0, n_rev, n_discard=n_discard)
+    return per_rev * omega / (2 * jnp.pi)
 
 
 @eqx.filter_jit
+def _lyapunov_exponent(params, omega, y0, cfg, contact, n_rev, n_discard):
+    scheme = map_scheme(contact, cfg.epsilon)
+    return scheme_lyapunov_exponent(scheme, params, omega, y0, cfg, n_rev=n_rev,
+                                    n_discard=n_discard)  # fmt: skip
+
+
 def lyapunov_exponent(
     params: RotorParams,
-    omega: ArrayLike,
+    omega: float | Float[ArrayLike, ""],
     y0: Float[ArrayLike, "8"],
     *,
     n_rev: int = 100,
     n_discard: int = 10,
-    steps_per_rev: int = 256,
-    epsilon: ArrayLike = DEFAULT_EPSILON,
+    steps_per_rev: int = SOLVER_DEFAULTS["samples_per_rev"],
+    epsilon: float | Float[ArrayLike, ""] = SOLVER_DEFAULTS["epsilon"],
+    contact: str = "smooth",
 ) -> Float[Array, ""]:
-    """Largest Lyapunov exponent (1/s) from `y0` at t = 0, smooth contact, fixed-step RK4.
+    """Largest Lyapunov exponent (1/s) of the stroboscopic map from `y0` at t = 0.
 
-    Tangent dynamics via `jax.jvp`, renormalised every revolution, over `n_rev` revolutions
-    after `n_discard`. Its finite-time error is of order 1/(n_rev T).
+    **Arguments:**
+
+    - `params`: the model; `omega`: rotational speed (rad/s).
+    - `y0`: the starting state, shape (8,) (m, m/s).
+    - `n_rev`: revolutions counted, after `n_discard` that align the tangent.
+    - `steps_per_rev`: fixed steps per revolution.
+    - `epsilon`: smoothing width (m) of the smoothed law.
+    - `contact`: `"smooth"` (fixed RK4 of the smoothed law), `"exact"` (`LocatedExact`:
+      the tangent crosses each located contact change, saltation included) or `"paper"`.
+
+    The tangent is pushed by `jax.jvp` and renormalised every revolution. The finite-time
+    error is of order 1/(n_rev T). Numbers are converted to arrays before the jit
+    boundary, so new values never recompile.
     """
+    map_scheme(contact, 1.0)  # refuse an unknown contact before any compute
+    cfg = _map_config(steps_per_rev, epsilon)
     omega = jnp.asarray(omega, dtype=float)
-    strobe_map = _revolution_map(params, omega, steps_per_rev, epsilon)
-    per_rev = map_lyapunov_exponent(strobe_map, y0, n_rev, n_discard=n_discard)
-    return per_rev * omega / (2 * jnp.pi)
+    y0 = jnp.asarray(y0, dtype=float)
+    return _lyapunov_exponent(params, omega, y0, cfg, contact, n_rev, n_discard)
 
 
 # --- full spectrum -------------------------------------------------------------------------
@@ -229,52 +168,45 @@ def whirl_direction(freq: ArrayLike, amplitude: ArrayLike) -> str:
 
 
 class PeriodicOrbit(eqx.Module):
-    """A period-n orbit of the stroboscopic map and its stability."""
+    """A period-n orbit of the stroboscopic map and its stability.
 
-    y0: Float[Array, "8"]  # state at t = 0 (mod nT)
+    **Fields:**
+
+    - `y0`: the state at t = 0 (mod nT), shape (8,) (m, m/s).
+    - `period`: n, revolutions per period.
+    - `multipliers`: the Floquet multipliers, by decreasing modulus, shape (8,).
+    - `monodromy`: the Jacobian of the n-revolution map at `y0`, shape (8, 8).
+    - `residual`: max |Pⁿ(y0) − y0| (m, m/s).
+    - `converged`: whether Newton converged.
+    - `status`: `SUCCESS` or `NEWTON_FAILED` (see `STATUS_NAMES`).
+    """
+
+    y0: Float[Array, "8"]
     period: int = eqx.field(static=True)
-    multipliers: Complex[Array, "8"]  # Floquet multipliers, by decreasing modulus
+    multipliers: Complex[Array, "8"]
     monodromy: Float[Array, "8 8"]
-    residual: Float[Array, ""]  # max |P^n(y0) − y0|
+    residual: Float[Array, ""]
     converged: Bool[Array, ""]
+    status: Int[Array, ""]
 
     @property
     def stable(self) -> Bool[Array, ""]:
+        """All multipliers inside the unit circle."""
         return jnp.max(jnp.abs(self.multipliers)) < 1
 
 
 @eqx.filter_jit
-def find_periodic_orbit(
-    params: RotorParams,
-    omega: ArrayLike,
-    y_seed: Float[ArrayLike, "8"],
-    *,
-    period: int = 1,
-    steps_per_rev: int = 256,
-    epsilon: ArrayLike = DEFAULT_EPSILON,
-    rtol: float = 1e-12,
-    atol: float = 1e-15,
-    max_steps: int = 50,
-) -> PeriodicOrbit:
-    """Shoot for a fixed point of the `period`-revolution stroboscopic map (smooth contact).
-
-    Newton (optimistix) from `y_seed`, e.g. a simulated Poincaré point; the monodromy matrix
-    is the map's Jacobian from `jax.jacfwd` and its eigenvalues are the Floquet multipliers.
-    Unstable orbits, which simulation never settles on, are found as readily as stable ones.
-    """
-    omega = jnp.asarray(omega, dtype=float)
-    strobe_map = _revolution_map(params, omega, steps_per_rev, epsilon, n_rev=period)
+def _find_periodic_orbit(params, omega, y_seed, cfg, contact, period, rtol, atol, max_steps):
+    strobe_map = revolution_map(map_scheme(contact, cfg.epsilon), params, omega, cfg.steps,
+                                cfg, n_rev=period)  # fmt: skip
 
     def residual_fn(y, _):
         return strobe_map(y) - y
 
     solution = optx.root_find(
-        residual_fn,
-        optx.Newton(rtol=rtol, atol=atol),
-        jnp.asarray(y_seed, dtype=float),
-        max_steps=max_steps,
+        residual_fn, optx.Newton(rtol=rtol, atol=atol), y_seed, max_steps=max_steps,
         throw=False,
-    )
+    )  # fmt: skip
     y_star = solution.value
     monodromy = jax.jacfwd(strobe_map)(y_star)
     multipliers = jnp.linalg.eigvals(monodromy)
@@ -287,4 +219,43 @@ def find_periodic_orbit(
         monodromy=monodromy,
         residual=residual,
         converged=solution.result == optx.RESULTS.successful,
+        status=status_from_optimistix(solution.result),
     )
+
+
+def find_periodic_orbit(
+    params: RotorParams,
+    omega: float | Float[ArrayLike, ""],
+    y_seed: Float[ArrayLike, "8"],
+    *,
+    period: int = 1,
+    steps_per_rev: int = SOLVER_DEFAULTS["samples_per_rev"],
+    epsilon: float | Float[ArrayLike, ""] = SOLVER_DEFAULTS["epsilon"],
+    contact: str = "smooth",
+    rtol: float | Float[ArrayLike, ""] = 1e-12,
+    atol: float | Float[ArrayLike, ""] = 1e-15,
+    max_steps: int = 50,
+) -> PeriodicOrbit:
+    """Shoot for a fixed point of the `period`-revolution stroboscopic map.
+
+    **Arguments:**
+
+    - `params`: the model; `omega`: rotational speed (rad/s).
+    - `y_seed`: the Newton start, shape (8,), e.g. a simulated Poincaré point (m, m/s).
+    - `period`: revolutions per period, >= 1.
+    - `steps_per_rev`, `epsilon`, `contact`: the map's fixed steps, as `lyapunov_exponent`.
+    - `rtol`, `atol`, `max_steps`: Newton's (optimistix) tolerances and iterations.
+
+    The monodromy matrix is the map's Jacobian by `jax.jacfwd`; its eigenvalues are the
+    Floquet multipliers. Unstable orbits, which simulation never settles on, are found as
+    readily as stable ones. Numbers become arrays before the jit boundary.
+    """
+    map_scheme(contact, 1.0)
+    if not (isinstance(period, int) and period >= 1):
+        raise ValueError(f"period = {period!r} is not allowed: must be an integer >= 1")
+    cfg = _map_config(steps_per_rev, epsilon)
+    as_float = lambda x: jnp.asarray(x, dtype=float)  # noqa: E731
+    return _find_periodic_orbit(
+        params, as_float(omega), as_float(y_seed), cfg, contact, period, as_float(rtol),
+        as_float(atol), max_steps,
+    )  # fmt: skip

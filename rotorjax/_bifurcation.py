@@ -1,5 +1,6 @@
 """Bifurcation diagrams: stroboscopic samples against a swept parameter, labelled."""
 
+import dataclasses
 from collections.abc import Sequence
 
 import equinox as eqx
@@ -9,21 +10,12 @@ import numpy as np
 import xarray as xr
 from jaxtyping import Array, ArrayLike, Float
 
-from ._analysis import (
-    MAX_PERIOD,
-    MOTIONS,
-    RUB_FORMS,
-    chaos_threshold,
-    lyapunov_exponent,
-    motion_code,
-    rub_form_code,
-    settling_period,
-    stroboscopic_period,
-)
-from ._contact import DEFAULT_EPSILON
+from ._classify import MAX_PERIOD, N_LYAPUNOV, classify, lyapunov_scheme_name, stroboscopic_period
 from ._grid import check_axes
 from ._params import RotorParams, with_field
-from ._solve import STATUS_NAMES, simulate
+from ._simulate import run_simulation
+from ._solver import SOLVER_DEFAULTS, SolverConfig, solver_config
+from ._variables import AXIS_UNITS, attrs
 from ._vector_field import STATE_NAMES
 
 
@@ -45,25 +37,20 @@ def initial_states(n_ics: int, delta0: float = 2.5e-3) -> Float[Array, "n_ics 8"
 
 
 class _Settings(eqx.Module):
-    n_transient: int = eqx.field(static=True)
+    cfg: SolverConfig
     converge: bool = eqx.field(static=True)
     max_transient: int = eqx.field(static=True)
     chunk: int = eqx.field(static=True)
-    n_record: int = eqx.field(static=True)
-    samples_per_rev: int = eqx.field(static=True)
-    steps_per_rev: int = eqx.field(static=True)
     lyapunov: bool = eqx.field(static=True)
     n_lyapunov: int = eqx.field(static=True)
-    epsilon: Array
 
 
 def _analyse_point(params, omega, y0, s: _Settings):
     """One point: transient (fixed, or until the stroboscopic map settles), record, classify."""
-    kwargs = dict(
-        samples_per_rev=s.samples_per_rev, steps_per_rev=s.steps_per_rev, epsilon=s.epsilon
-    )
+    cfg = s.cfg
     if s.converge:
         window = 2 * MAX_PERIOD + 1
+        chunk_cfg = dataclasses.replace(cfg, n_transient=s.chunk, n_record=1)
 
         def unsettled(carry):
             _, done, used = carry
@@ -71,7 +58,7 @@ def _analyse_point(params, omega, y0, s: _Settings):
 
         def advance(carry):
             y, _, used = carry
-            sol = simulate(params, omega, y0=y, n_transient=s.chunk, n_record=1, **kwargs)
+            sol = run_simulation(params, omega, y, chunk_cfg)
             strobes = jnp.concatenate([sol.transient_poincare, sol.poincare, sol.y_final[None]])
             done = stroboscopic_period(strobes[-window:]) > 0
             return sol.y_final, done, used + s.chunk + 1
@@ -79,14 +66,11 @@ def _analyse_point(params, omega, y0, s: _Settings):
         y_start, _, used = jax.lax.while_loop(
             unsettled, advance, (jnp.asarray(y0), jnp.asarray(False), jnp.asarray(0))
         )
-        sol = simulate(params, omega, y0=y_start, n_transient=0, n_record=s.n_record, **kwargs)
+        sol = run_simulation(params, omega, y_start, dataclasses.replace(cfg, n_transient=0))
     else:
-        sol = simulate(
-            params, omega, y0=y0, n_transient=s.n_transient, n_record=s.n_record, **kwargs
-        )
-        used = jnp.asarray(s.n_transient)
-    period = stroboscopic_period(sol.poincare)
-    settling = settling_period(sol.poincare)
+        sol = run_simulation(params, omega, y0, cfg)
+        used = jnp.asarray(cfg.n_transient)
+    classes = classify(sol, params, cfg, lyapunov=s.lyapunov, n_lyapunov=s.n_lyapunov)
     out = dict(
         poincare=sol.poincare,
         y_final=sol.y_final,
@@ -96,46 +80,39 @@ def _analyse_point(params, omega, y0, s: _Settings):
         n_contact_changes=sol.n_contact_changes,
         status=sol.status,
         n_transient=used,
-        converged=period > 0,
-        period=period,
-        settling_period=settling,
-        rub_form=rub_form_code(sol.contact_fraction, sol.n_contact_changes),
+        converged=classes.period > 0,
+        period=classes.period,
+        settling_period=classes.settling_period,
+        rub_form=classes.rub_form,
     )
     if s.lyapunov:
-        lam = lyapunov_exponent(
-            params, omega, sol.y_final, n_rev=s.n_lyapunov,
-            steps_per_rev=s.steps_per_rev, epsilon=s.epsilon,
-        )  # fmt: skip
-        threshold = chaos_threshold(omega, s.n_lyapunov)
-        # A response still settling onto a period-n orbit counts as period-n (not converged).
-        motion = motion_code(jnp.where(period > 0, period, settling), lam, threshold)
-        out.update(lyapunov=lam, chaos_threshold=threshold, motion=motion)
+        out.update(lyapunov=classes.lyapunov, chaos_threshold=classes.chaos_threshold,
+                   motion=classes.motion)  # fmt: skip
     return out
 
 
-@eqx.filter_jit
-def _batch(params, parameter, values, omega, y0s, settings):
-    """Independent points: vmapped over (value, initial state) pairs."""
-
+def _point_function(params, parameter, omega, settings):
     def point(value, y0):
         if parameter == "omega":
             return _analyse_point(params, value, y0, settings)
         return _analyse_point(with_field(params, parameter, value), omega, y0, settings)
 
-    return jax.vmap(point)(values, y0s)
+    return point
+
+
+@eqx.filter_jit
+def _batch(params, parameter, values, omega, y0s, settings):
+    """Independent points: vmapped over (value, initial state) pairs."""
+    return jax.vmap(_point_function(params, parameter, omega, settings))(values, y0s)
 
 
 @eqx.filter_jit
 def _continuation(params, parameter, values, omega, y0s, settings):
     """Each value starts from the previous value's end state, for every initial state."""
+    point = _point_function(params, parameter, omega, settings)
 
     def step(y_ends, value):
-        def point(y0):
-            if parameter == "omega":
-                return _analyse_point(params, value, y0, settings)
-            return _analyse_point(with_field(params, parameter, value), omega, y0, settings)
-
-        out = jax.vmap(point)(y_ends)
+        out = jax.vmap(lambda y0: point(value, y0))(y_ends)
         return out["y_final"], out
 
     _, out = jax.lax.scan(step, y0s, values)
@@ -144,39 +121,46 @@ def _continuation(params, parameter, values, omega, y0s, settings):
 
 def bifurcation(
     params: RotorParams,
-    values: ArrayLike,
+    values: Float[ArrayLike, " n"],
     *,
     parameter: str = "omega",
     omega: float | None = None,
     state: str = "y1",
     ics: int | Float[ArrayLike, "n_ics 8"] = 1,
     continuation: str | None = None,
-    n_transient: int = 300,
     converge: bool = False,
     max_transient: int = 3000,
     chunk: int = 100,
-    n_record: int = 64,
-    samples_per_rev: int = 256,
-    steps_per_rev: int | None = None,
-    epsilon: float = DEFAULT_EPSILON,
     lyapunov: bool = True,
-    n_lyapunov: int = 100,
+    n_lyapunov: int = N_LYAPUNOV,
     batch_size: int | None = None,
     progress: bool = False,
+    **solver,
 ) -> xr.Dataset:
-    """Stroboscopic samples (t = kT) against `values` of `parameter`, smooth contact.
+    """Stroboscopic samples (t = kT) against `values` of `parameter`, every point classified.
 
-    `parameter` is `"omega"` (rad/s) or any grid axis of `rotorjax.grid` (then `omega` is
-    fixed). `ics` is a number of starting states (see `initial_states`) or an array of them.
-    `continuation="up"` or `"down"` runs the sweep in that order, each step starting from
-    the previous end state; otherwise every point starts from its initial state, vmapped
-    over values × ics and run in batches of `batch_size` (with a progress bar if asked).
-    With `converge=True` the transient runs in chunks of `chunk` revolutions until the
-    stroboscopic map repeats (period ≤ 8), at most `max_transient` revolutions.
+    **Arguments:**
 
-    Returns an `xarray.Dataset` with dims (parameter, ic, revolution, state): `strobe` (the
-    chosen `state`, m), `poincare`, diagnostics, `period`, `converged`, `rub_form`, and with
-    `lyapunov=True` the largest Lyapunov exponent (1/s) and the `motion` class.
+    - `params`: the model (`RotorParams`).
+    - `values`: the swept values, 1-D (rad/s for `omega`).
+    - `parameter`: `"omega"` or any axis of `rotorjax.grid` (then `omega`, rad/s, is fixed).
+    - `state`: the state name of the `strobe` variable (`STATE_NAMES`).
+    - `ics`: a number of starting states (`initial_states`) or an array (n_ics, 8).
+    - `continuation`: None (every point from its starting state, vmapped over
+      values × ics, in batches of `batch_size`, with a progress bar if `progress`), or
+      `"up"` / `"down"`: the sweep in that order, each point from the previous end state.
+    - `converge`: run the transient in chunks of `chunk` revolutions until the stroboscopic
+      map repeats (period ≤ 8), at most `max_transient` revolutions.
+    - `lyapunov`: the largest Lyapunov exponent over `n_lyapunov` revolutions and the
+      motion type (see `rotorjax.classify`).
+    - `**solver`: `SolverConfig` settings (`n_transient`, `n_record`, `samples_per_rev`,
+      `steps_per_rev`, `contact`, `epsilon`, ...), with its defaults.
+
+    **Returns:** an `xarray.Dataset` with dims (parameter, ic, revolution, state): `strobe`
+    (the chosen `state`, m), `poincare`, the diagnostics, `period`, `settling_period`,
+    `converged`, `rub_form` and, with `lyapunov=True`, `lyapunov` (1/s),
+    `chaos_threshold` and `motion`. Its attributes record the solver settings and the
+    scheme of the exponent (`lyapunov_scheme`).
     """
     if state not in STATE_NAMES:
         raise ValueError(
@@ -186,26 +170,24 @@ def bifurcation(
         raise ValueError(
             f"continuation = {continuation!r} is not allowed: must be None, 'up' or 'down'"
         )
+    cfg = solver_config(**solver).resolved()
+    if lyapunov and cfg.n_record < 2:
+        raise ValueError(f"n_record = {cfg.n_record} is not allowed with lyapunov: must be >= 2")
     if parameter == "omega":
         axes = {"omega": values}
     else:
         if omega is None:
             raise ValueError(f"sweeping {parameter!r} needs a fixed omega (rad/s)")
         axes = {"omega": [omega], parameter: values}
-    steps = steps_per_rev or samples_per_rev
-    values_np = check_axes(params, axes, rk4_steps=steps)[parameter]
+    values_np = check_axes(params, axes, rk4_steps=_rk4_steps(cfg, lyapunov))[parameter]
     y0s = (
         initial_states(ics, float(np.max(params.delta0))) if np.ndim(ics) == 0 else jnp.asarray(ics)
     )
     if y0s.ndim != 2 or y0s.shape[1] != 8:
         raise ValueError(f"ics has shape {y0s.shape}: must be (n_ics, 8)")
     n_ics = y0s.shape[0]
-    settings = _Settings(
-        n_transient=n_transient, converge=converge, max_transient=max_transient, chunk=chunk,
-        n_record=n_record, samples_per_rev=samples_per_rev,
-        steps_per_rev=steps_per_rev or samples_per_rev, lyapunov=lyapunov,
-        n_lyapunov=n_lyapunov, epsilon=jnp.asarray(epsilon, dtype=float),
-    )  # fmt: skip
+    settings = _Settings(cfg=cfg, converge=converge, max_transient=max_transient, chunk=chunk,
+                         lyapunov=lyapunov, n_lyapunov=n_lyapunov)  # fmt: skip
     omega_fixed = None if omega is None else jnp.asarray(omega, dtype=float)
 
     if continuation is not None:
@@ -225,6 +207,14 @@ def bifurcation(
         )
         out = {k: v.reshape((values_np.size, n_ics, *v.shape[1:])) for k, v in out.items()}
     return _dataset(out, parameter, values_np, n_ics, state, continuation, settings)
+
+
+def _rk4_steps(cfg, lyapunov):
+    """Fixed RK4 steps per revolution to check for stability: the solve's, or the
+    exponent's (always fixed steps)."""
+    if cfg.fixed_rk4_steps is not None:
+        return cfg.fixed_rk4_steps
+    return cfg.steps if lyapunov else None
 
 
 def _run_batches(params, parameter, values, y0s, omega, settings, batch_size, progress):
@@ -252,44 +242,41 @@ def _run_batches(params, parameter, values, y0s, omega, settings, batch_size, pr
 
 def _dataset(out, parameter, values, n_ics, state, continuation, settings) -> xr.Dataset:
     dims = (parameter, "ic")
-    index = STATE_NAMES.index(state)
+    trailing = {"poincare": ("revolution", "state"), "y_final": ("state",)}
     data = {
-        "strobe": (
-            (*dims, "revolution"),
-            out["poincare"][..., index],
-            {"units": "m", "state": state},
-        ),
-        "poincare": ((*dims, "revolution", "state"), out["poincare"], {}),
-        "y_final": ((*dims, "state"), out["y_final"], {}),
-        "contact_fraction": (dims, out["contact_fraction"], {"units": "1"}),
-        "max_penetration": (dims, out["max_penetration"], {"units": "m"}),
-        "max_normal_force": (dims, out["max_normal_force"], {"units": "N"}),
-        "n_contact_changes": (dims, out["n_contact_changes"], {}),
-        "status": (dims, out["status"], {"flag_meanings": " ".join(STATUS_NAMES)}),
-        "n_transient": (dims, out["n_transient"], {"units": "revolutions"}),
-        "converged": (dims, out["converged"], {}),
-        "period": (dims, out["period"], {"long_name": "stroboscopic period (0: none <= 8)"}),
-        "settling_period": (dims, out["settling_period"], {"long_name": "period being settled on"}),
-        "rub_form": (dims, out["rub_form"], {"flag_meanings": " ".join(RUB_FORMS)}),
-    }
-    if "lyapunov" in out:
-        data["lyapunov"] = (dims, out["lyapunov"], {"units": "1/s"})
-        data["chaos_threshold"] = (dims, out["chaos_threshold"], {"units": "1/s"})
-        data["motion"] = (dims, out["motion"], {"flag_meanings": " ".join(MOTIONS)})
+        "strobe": ((*dims, "revolution"), out["poincare"][..., STATE_NAMES.index(state)],
+                   {**attrs("strobe"), "state": state}),
+    }  # fmt: skip
+    for name, value in out.items():
+        data[name] = ((*dims, *trailing.get(name, ())), value, attrs(name))
     coords = {
-        parameter: (parameter, values, {"units": "rad/s" if parameter == "omega" else ""}),
+        parameter: (parameter, values, {"units": AXIS_UNITS.get(parameter, "")}),
         "ic": np.arange(n_ics),
         "state": list(STATE_NAMES),
     }
-    attrs = {
+    cfg = settings.cfg
+    attributes = {
         "continuation": continuation or "none",
         "converge": int(settings.converge),
-        "n_record": settings.n_record,
-        "samples_per_rev": settings.samples_per_rev,
-        "steps_per_rev": settings.steps_per_rev,
-        "epsilon": float(settings.epsilon),
+        **solver_attrs(cfg),
     }
-    return xr.Dataset(data, coords=coords, attrs=attrs)
+    if settings.lyapunov:
+        attributes.update(lyapunov_scheme=lyapunov_scheme_name(cfg),
+                          n_lyapunov=settings.n_lyapunov)  # fmt: skip
+    return xr.Dataset(data, coords=coords, attrs=attributes)
+
+
+def solver_attrs(cfg: SolverConfig) -> dict:
+    """The settings of `cfg` as netCDF-safe attributes (None and bools as strings)."""
+    out = {}
+    for name in SOLVER_DEFAULTS:
+        value = getattr(cfg, name)
+        if isinstance(value, bool) or value is None:
+            value = str(value)
+        elif not isinstance(value, int | str):
+            value = float(value)
+        out[name] = value
+    return out
 
 
 def class_names(ds: xr.Dataset, variable: str) -> Sequence[str]:

@@ -5,6 +5,7 @@ Penetration is p = δ − δ0 (m). The stages are no rub (p < 0), low rub (0 ≤
 and the casing (linear, k_c δ_c) act as springs in series with δ_h + δ_c = p.
 """
 
+import abc
 from typing import Literal
 
 import equinox as eqx
@@ -337,23 +338,26 @@ def _components(dz, dy, normal_per_delta, tangential_per_delta):
 
 
 class AbstractContact(eqx.Module):
-    """A contact law F_N(p) used by the vector field."""
+    """A contact law F_N(p) of Eq. (20), as the vector field uses it.
 
-    def normal_force(self, penetration, k_h, k_c, chi):
-        raise TypeError(f"{type(self).__name__} must implement normal_force")
+    Subclasses implement `law`; `normal_force` is the same for every law.
+    """
 
-    def law(self, k_h, k_c, chi):
-        """F_N as a function of p alone, for hot loops: build it once, outside the loop."""
-        return lambda penetration: self.normal_force(penetration, k_h, k_c, chi)
+    @abc.abstractmethod
+    def law(self, k_h: ArrayLike, k_c: ArrayLike, chi: ArrayLike) -> ContactLaw:
+        """F_N as a function of p alone, its constants built once (outside hot loops), for
+        coating and casing stiffnesses k_h (N/m^1.5), k_c (N/m) and χ."""
+
+    def normal_force(self, penetration, k_h, k_c, chi) -> Float[Array, "..."]:
+        """F_N (N) at penetration p (m)."""
+        return self.law(k_h, k_c, chi)(penetration)
 
 
 class ExactContact(AbstractContact):
-    """The exact piecewise law of Eq. (20), with δ_h by `coating_share_method`."""
+    """The exact piecewise law of Eq. (20), with δ_h by `coating_share_method`
+    (`"robust"` or `"closed_form"`)."""
 
     coating_share_method: CoatingShareMethod = eqx.field(static=True, default="robust")
-
-    def normal_force(self, penetration, k_h, k_c, chi):
-        return self.law(k_h, k_c, chi)(penetration)
 
     def law(self, k_h, k_c, chi):
         return ContactLaw.build(k_h, k_c, chi, share=self.coating_share_method)
@@ -375,9 +379,6 @@ class SmoothContact(AbstractContact):
             raise ValueError(
                 f"SmoothContact.epsilon = {self.epsilon} is not allowed: must be > 0 (m)"
             )
-
-    def normal_force(self, penetration, k_h, k_c, chi):
-        return self.law(k_h, k_c, chi)(penetration)
 
     def law(self, k_h, k_c, chi):
         return ContactLaw.build(k_h, k_c, chi, epsilon=self.epsilon)

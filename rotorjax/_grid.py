@@ -6,16 +6,16 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import xarray as xr
-from jaxtyping import ArrayLike
+from jaxtyping import ArrayLike, Float
 
 from ._params import NUMERIC_FIELDS, RotorParams, with_field
-from ._solve import STATUS_NAMES, _check_rk4_stability, resolve_adaptive, simulate
+from ._simulate import _simulate, check_rk4_stability
+from ._solver import solver_config
+from ._variables import AXIS_UNITS, attrs
 from ._vector_field import STATE_NAMES
 
 #: Axis names a grid accepts besides the numeric `RotorParams` fields.
 SPECIAL_AXES = ("omega", "E_coating")
-
-_UNITS = {"omega": "rad/s", "E_coating": "Pa", "k_s": "N/m", "beta": "1", "E1": "Pa", "E2": "Pa"}
 
 
 def check_axes(
@@ -48,7 +48,7 @@ def check_axes(
     if changes:
         params = params.replace(**changes)
     if rk4_steps is not None:
-        _check_rk4_stability(params, checked["omega"], rk4_steps)
+        check_rk4_stability(params, checked["omega"], rk4_steps)
     return checked
 
 
@@ -63,16 +63,6 @@ def param_changes(axes: Mapping[str, np.ndarray]) -> dict[str, np.ndarray]:
     return changes
 
 
-def fixed_rk4_steps(simulate_kwargs) -> int | None:
-    """Fixed RK4 steps per revolution that `simulate(**simulate_kwargs)` will take, or None."""
-    contact = simulate_kwargs.get("contact", "smooth")
-    adaptive = resolve_adaptive(contact, simulate_kwargs.get("adaptive"))
-    if adaptive and contact in ("smooth", "exact"):
-        return None
-    spr = simulate_kwargs.get("samples_per_rev", 256)
-    return simulate_kwargs.get("steps_per_rev") or spr
-
-
 def _set_all(params, names, values):
     for name, value in zip(names, values, strict=True):
         params = with_field(params, name, value)
@@ -84,17 +74,24 @@ def grid(
     axes: Mapping[str, ArrayLike],
     *,
     keep: Sequence[str] = ("poincare",),
-    **simulate_kwargs,
+    **solver,
 ) -> xr.Dataset:
     """Run `simulate` over the Cartesian product of `axes`, vmapped, in one compiled call.
 
-    `axes` maps names (`omega`, `E_coating` for E1 = E2, or any numeric `RotorParams` field)
-    to 1-D values. Returns an `xarray.Dataset` with one dimension per axis, in the given
-    order, holding the diagnostics and, as listed in `keep`, `poincare` (dims ...,
-    revolution, state) and `ys` (..., sample, state). A failed point is marked in `status`
-    and does not affect the others.
+    **Arguments:**
+
+    - `params`: the model (`RotorParams`).
+    - `axes`: names to 1-D values: `omega` (rad/s, required), `E_coating` (Pa, E1 = E2)
+      or any numeric `RotorParams` field.
+    - `keep`: what to keep besides the diagnostics: `"poincare"` (dims …, revolution,
+      state) and `"ys"` (…, sample, state, with `ts`).
+    - `**solver`: `SolverConfig` settings, with its defaults.
+
+    **Returns:** an `xarray.Dataset` with one dimension per axis, in the given order. A
+    failed point is marked in `status` and does not affect the others.
     """
-    checked = check_axes(params, axes, rk4_steps=fixed_rk4_steps(simulate_kwargs))
+    cfg = solver_config(**solver).resolved()
+    checked = check_axes(params, axes, rk4_steps=cfg.fixed_rk4_steps)
     names = list(checked)
     shape = tuple(len(checked[n]) for n in names)
     mesh = np.meshgrid(*(checked[n] for n in names), indexing="ij")
@@ -105,46 +102,43 @@ def grid(
     def run(*values):
         values = list(values)
         omega = values.pop(omega_index)
-        return simulate(_set_all(params, param_names, values), omega, **simulate_kwargs)
+        return _simulate(_set_all(params, param_names, values), omega, jnp.zeros(8), cfg)
 
     sol = jax.vmap(run)(*flat)
-    return to_dataset(sol, names, [checked[n] for n in names], shape, keep)
+    return _to_dataset(sol, names, [checked[n] for n in names], shape, keep)
 
 
-def to_dataset(sol, names, coords, shape, keep=("poincare",)) -> xr.Dataset:
+def _to_dataset(sol, names, coords, shape, keep=("poincare",)) -> xr.Dataset:
     """Label a (flattened) batch of `Solution`s on the grid `names` × `coords`."""
 
     def grid_array(x):
         x = np.asarray(x)
         return x.reshape(shape + x.shape[1:])
 
-    data = {
-        "contact_fraction": (names, grid_array(sol.contact_fraction), {"units": "1"}),
-        "max_penetration": (names, grid_array(sol.max_penetration), {"units": "m"}),
-        "max_normal_force": (names, grid_array(sol.max_normal_force), {"units": "N"}),
-        "n_contact_changes": (names, grid_array(sol.n_contact_changes), {}),
-        "first_contact_time": (names, grid_array(sol.first_contact_time), {"units": "s"}),
-        "status": (names, grid_array(sol.status), {"flag_meanings": " ".join(STATUS_NAMES)}),
-    }
+    diagnostics = ("contact_fraction", "max_penetration", "max_normal_force",
+                   "n_contact_changes", "first_contact_time", "status")  # fmt: skip
+    data = {n: (names, grid_array(getattr(sol, n)), attrs(n)) for n in diagnostics}
     if "poincare" in keep:
-        data["poincare"] = ([*names, "revolution", "state"], grid_array(sol.poincare), {})
+        data["poincare"] = ([*names, "revolution", "state"], grid_array(sol.poincare),
+                            attrs("poincare"))  # fmt: skip
     if "ys" in keep:
-        data["ys"] = ([*names, "sample", "state"], grid_array(sol.ys), {})
-        data["ts"] = ([*names, "sample"], grid_array(sol.ts), {"units": "s"})
+        data["ys"] = ([*names, "sample", "state"], grid_array(sol.ys), attrs("ys"))
+        data["ts"] = ([*names, "sample"], grid_array(sol.ts), attrs("ts"))
     coord_vars = {
-        n: (n, c, {"units": _UNITS.get(n, "")}) for n, c in zip(names, coords, strict=True)
+        n: (n, c, {"units": AXIS_UNITS.get(n, "")}) for n, c in zip(names, coords, strict=True)
     }
     coord_vars["state"] = ("state", list(STATE_NAMES))
     return xr.Dataset(data, coords=coord_vars)
 
 
 def first_rub_speed(
-    params: RotorParams, omegas: ArrayLike, **simulate_kwargs
+    params: RotorParams, omegas: Float[ArrayLike, " n"], **solver
 ) -> tuple[float, xr.Dataset]:
     """Lowest speed in `omegas` (rad/s) with contact (p > 0) in the recorded window.
 
-    Returns (speed or NaN if none, the grid dataset). Each speed starts from rest.
+    Each speed starts from rest; `**solver` are `SolverConfig` settings. Returns (the
+    speed in rad/s, or NaN if none; the `grid` dataset).
     """
-    ds = grid(params, {"omega": omegas}, keep=(), **simulate_kwargs)
+    ds = grid(params, {"omega": omegas}, keep=(), **solver)
     touching = ds.omega.values[(ds.max_penetration.values > 0) & (ds.status.values == 0)]
     return (float(touching.min()) if touching.size else float("nan")), ds

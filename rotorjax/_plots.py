@@ -4,7 +4,7 @@ import numpy as np
 
 from ._analysis import disc_spectrum
 from ._params import RotorParams
-from ._solve import Solution
+from ._solution import Solution
 
 MM = 1e3  # m → mm
 

@@ -1,4 +1,4 @@
-"""Run a `Study`: fixed-size chunks of the flattened grid, sharded over the devices.
+"""Run a `GridStudy`: fixed-size chunks of the flattened grid, sharded over the devices.
 
 Every chunk has the same shape (the last one padded, the padding dropped), and one compiled
 call runs one chunk on each device of a 1-D mesh: the batch of n_devices × chunk_size points
@@ -12,47 +12,45 @@ import time
 from functools import partial
 
 import jax
-import jax.numpy as jnp
 import numpy as np
 from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
 from . import _store
-from ._analysis import (
-    MOTIONS,
-    RUB_FORMS,
-    chaos_threshold,
-    lyapunov_exponent,
-    motion_code,
-    rub_form_code,
-    settling_period,
-    stroboscopic_period,
-)
+from ._classify import classify
 from ._params import with_field
-from ._solve import STATUS_NAMES, simulate
-from ._study import IC_AXIS, Study
+from ._simulate import run_simulation
+from ._study import IC_AXIS, GridStudy
+from ._variables import attrs
 
-#: name: (output that stores it, trailing dims, attrs)
+#: name: (output that stores it, trailing dims); `status` is always stored. Attributes
+#: come from the variables table, plus the fill value of unfinished integer points.
+_STORED = {
+    "status": (None, ()),
+    "contact_fraction": ("diagnostics", ()),
+    "max_penetration": ("diagnostics", ()),
+    "max_normal_force": ("diagnostics", ()),
+    "n_contact_changes": ("diagnostics", ()),
+    "first_contact_time": ("diagnostics", ()),
+    "poincare": ("poincare", ("revolution", "state")),
+    "rub_form": ("rub_form", ()),
+    "lyapunov": ("lyapunov", ()),
+    "chaos_threshold": ("lyapunov", ()),
+    "period": ("motion", ()),
+    "motion": ("motion", ()),
+}
+_INTEGER = ("status", "n_contact_changes", "rub_form", "period", "motion")
 VARIABLES = {
-    "status": (None, (), {"flag_meanings": " ".join(STATUS_NAMES), "missing": -1}),
-    "contact_fraction": ("diagnostics", (), {"units": "1"}),
-    "max_penetration": ("diagnostics", (), {"units": "m"}),
-    "max_normal_force": ("diagnostics", (), {"units": "N"}),
-    "n_contact_changes": ("diagnostics", (), {"missing": -1}),
-    "first_contact_time": ("diagnostics", (), {"units": "s"}),
-    "poincare": ("poincare", ("revolution", "state"), {"long_name": "y at t = kT"}),
-    "rub_form": ("rub_form", (), {"flag_meanings": " ".join(RUB_FORMS), "missing": -1}),
-    "lyapunov": ("lyapunov", (), {"units": "1/s"}),
-    "chaos_threshold": ("lyapunov", (), {"units": "1/s"}),
-    "period": ("motion", (), {"long_name": "stroboscopic period (0: none <= 8)", "missing": -1}),
-    "motion": ("motion", (), {"flag_meanings": " ".join(MOTIONS), "missing": -1}),
+    name: (group, dims, {**attrs(name), **({"missing": -1} if name in _INTEGER else {})})
+    for name, (group, dims) in _STORED.items()
 }
 
 
-def _point(params, omega, y0, values, *, names, solver, outputs, n_lyapunov):
+def _point(params, omega, y0, values, *, names, cfg, outputs, n_lyapunov):
     """One grid point: simulate, then the requested diagnostics and classes."""
     for name, value in zip(names, values, strict=True):
         params = with_field(params, name, value)
-    sol = simulate(params, omega, y0=y0, **solver)
+    sol = run_simulation(params, omega, y0, cfg)
+    classes = classify(sol, params, cfg, lyapunov="lyapunov" in outputs, n_lyapunov=n_lyapunov)
     out = {
         "status": sol.status,
         "contact_fraction": sol.contact_fraction,
@@ -61,23 +59,12 @@ def _point(params, omega, y0, values, *, names, solver, outputs, n_lyapunov):
         "n_contact_changes": sol.n_contact_changes,
         "first_contact_time": sol.first_contact_time,
         "poincare": sol.poincare,
-        "rub_form": rub_form_code(sol.contact_fraction, sol.n_contact_changes),
+        "rub_form": classes.rub_form,
+        "lyapunov": classes.lyapunov,
+        "chaos_threshold": classes.chaos_threshold,
+        "period": classes.period,
+        "motion": classes.motion,
     }
-    if "lyapunov" in outputs:
-        steps = solver["steps_per_rev"] or solver["samples_per_rev"]
-        out["lyapunov"] = lyapunov_exponent(
-            params, omega, sol.y_final, n_rev=n_lyapunov, steps_per_rev=steps,
-            epsilon=solver["epsilon"],
-        )  # fmt: skip
-        out["chaos_threshold"] = chaos_threshold(omega, n_lyapunov)
-    if "motion" in outputs:
-        # As `bifurcation`: a response still settling onto a period-n orbit is period-n.
-        period = stroboscopic_period(sol.poincare)
-        settling = settling_period(sol.poincare)
-        out["period"] = period
-        out["motion"] = motion_code(
-            jnp.where(period > 0, period, settling), out["lyapunov"], out["chaos_threshold"]
-        )
     wanted = [n for n, (group, *_) in VARIABLES.items() if group is None or group in outputs]
     return {n: out[n] for n in wanted}
 
@@ -86,14 +73,14 @@ def _batch(params, omega, y0, values, **static):
     return jax.vmap(partial(_point, **static), in_axes=(None, 0, 0, 0))(params, omega, y0, values)
 
 
-def _chunk_index(study: Study, k: int):
+def _chunk_index(study: GridStudy, k: int):
     """Flat point indices of chunk k, padded to `chunk_size` with its last point."""
     start = k * study.chunk_size
     stop = min(start + study.chunk_size, study.n_points)
     return np.minimum(np.arange(start, start + study.chunk_size), stop - 1)
 
 
-def _inputs(study: Study, index):
+def _inputs(study: GridStudy, index):
     """(omega, y0, values of the other axes) at the flat point indices `index`."""
     batch = index.size
     columns = dict(zip(study.dims, np.unravel_index(index, study.shape), strict=True))
@@ -111,8 +98,8 @@ def _param_axes(study):
     return tuple(n for n in study.dims if n not in ("omega", IC_AXIS))
 
 
-def run_study(
-    study: Study,
+def run_grid_study(
+    study: GridStudy,
     store,
     *,
     progress: bool = True,
@@ -190,7 +177,7 @@ def run_study(
 def _lower(study, mesh):
     """The compiled call, lowered: one chunk per device of `mesh`, sharded on its axis."""
     static = dict(
-        names=_param_axes(study), solver=study.solver, outputs=study.outputs,
+        names=_param_axes(study), cfg=study.config, outputs=study.outputs,
         n_lyapunov=study.n_lyapunov,
     )  # fmt: skip
     batched = NamedSharding(mesh, PartitionSpec("batch"))

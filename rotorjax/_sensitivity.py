@@ -3,9 +3,9 @@
 Two methods:
 
 - `periodic`: shoot for the periodic orbit, then differentiate the periodic-orbit condition
-  P(y*; θ) = y* implicitly (implicit function theorem, optimistix's implicit adjoint), so
+  P(y*; θ) = y* implicitly (the implicit function theorem, one lineax solve), so
   dy*/dθ = (I − ∂P/∂y)⁻¹ ∂P/∂θ. Nothing is propagated through the transient.
-- `trajectory`: backpropagate (reverse mode) through the whole smooth solve from `y0`. Where
+- `trajectory`: forward-mode AD (`jax.jacfwd`) through the whole smooth solve from `y0`. Where
   the largest Lyapunov exponent is positive this derivative grows like exp(λt) and means
   nothing, so it is refused: the gradient is NaN and a `ChaoticResponseWarning` is issued.
 """
@@ -22,16 +22,14 @@ import optimistix as optx
 import xarray as xr
 from jaxtyping import Array, ArrayLike, Bool, Float
 
-from ._analysis import (
-    _revolution_map,
-    chaos_threshold,
-    lyapunov_exponent,
-    stroboscopic_period,
-)
-from ._contact import DEFAULT_EPSILON, SmoothContact
+from ._analysis import lyapunov_exponent
+from ._analysis import smooth_revolution_map as _revolution_map
+from ._classify import chaos_threshold, stroboscopic_period
+from ._contact import SmoothContact
 from ._grid import check_axes
 from ._params import NUMERIC_FIELDS, RotorParams, with_field
-from ._solve import _check_rk4_stability, rk4_stepper, stack_state, unstack_state
+from ._simulate import check_rk4_stability as _check_rk4_stability
+from ._solver import SOLVER_DEFAULTS, rk4_stepper, stack_state, unstack_state
 from ._vector_field import STATE_NAMES, Coefficients, penetration, rub_forces
 
 #: Scalar responses besides the stroboscopic state components (`STATE_NAMES`).
@@ -99,7 +97,7 @@ def response_value(
     params: RotorParams,
     response: str,
     *,
-    epsilon: ArrayLike = DEFAULT_EPSILON,
+    epsilon: ArrayLike = SOLVER_DEFAULTS["epsilon"],
     width: ArrayLike | None = None,
 ) -> Float[Array, ""]:
     """Response `response` of states `samples` equally spaced over whole revolutions.
@@ -184,8 +182,8 @@ class _Options(eqx.Module):
     n_transient: int = eqx.field(static=True)
     n_record: int = eqx.field(static=True)
     max_steps: int = eqx.field(static=True)
-    rtol: float = eqx.field(static=True)
-    atol: float = eqx.field(static=True)
+    rtol: Array = eqx.field(converter=lambda x: jnp.asarray(x, dtype=float))
+    atol: Array = eqx.field(converter=lambda x: jnp.asarray(x, dtype=float))
     epsilon: Array
     width: Array | None
 
@@ -280,10 +278,10 @@ def sensitivity(
     method: str = "auto",
     y0: Float[ArrayLike, "8"] | None = None,
     period: int | None = None,
-    n_transient: int = 300,
+    n_transient: int = SOLVER_DEFAULTS["n_transient"],
     n_record: int = 16,
-    steps_per_rev: int = 256,
-    epsilon: float = DEFAULT_EPSILON,
+    steps_per_rev: int = SOLVER_DEFAULTS["samples_per_rev"],
+    epsilon: float = SOLVER_DEFAULTS["epsilon"],
     width: float | None = None,
     n_lyapunov: int = 100,
     rtol: float = 1e-12,
@@ -303,7 +301,7 @@ def sensitivity(
       the `period`-revolution map (default: the detected period, else 1), then the implicit
       function theorem. R is taken over one period of the orbit. Warns if the shooting fails
       (NaN gradient) or finds an unstable orbit (not what a simulation would show).
-    - `"trajectory"`: reverse mode through the smooth solve from `y0`; R over the `n_record`
+    - `"trajectory"`: forward mode through the smooth solve from `y0`; R over the `n_record`
       recorded revolutions. If the Lyapunov exponent (over `n_lyapunov` revolutions) exceeds
       its finite-time resolution the response is chaotic: a `ChaoticResponseWarning` is
       issued and the gradient is NaN (the value is still returned).
@@ -394,10 +392,10 @@ def sensitivity_map(
     wrt: Sequence[str] = ("E_coating", "k_s"),
     y0: Float[ArrayLike, "8"] | None = None,
     period: int = 1,
-    n_transient: int = 300,
+    n_transient: int = SOLVER_DEFAULTS["n_transient"],
     n_record: int = 16,
-    steps_per_rev: int = 256,
-    epsilon: float = DEFAULT_EPSILON,
+    steps_per_rev: int = SOLVER_DEFAULTS["samples_per_rev"],
+    epsilon: float = SOLVER_DEFAULTS["epsilon"],
     width: float | None = None,
     rtol: float = 1e-12,
     atol: float = 1e-15,

@@ -18,8 +18,8 @@ import numpy as np
 import xarray as xr
 import zarr
 
-from ._grid import _UNITS
-from ._solve import STATUS_NAMES
+from ._solution import STATUS_NAMES
+from ._variables import AXIS_UNITS as _UNITS
 from ._vector_field import STATE_NAMES
 
 #: Bump when the layout changes; a store of another format is refused.

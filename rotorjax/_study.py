@@ -1,22 +1,23 @@
 """Grid studies described in TOML: parsed, normalised and validated before any compute.
 
-A study file has the tables `[axes]` (the grid), `[params]` (fixed `RotorParams` fields),
-`[solver]` (`rotorjax.simulate` keywords), `[outputs]` and `[run]`; see `studies/grids/`.
+A grid-study file has the tables `[axes]` (the grid), `[params]` (fixed `RotorParams`
+fields), `[solver]` (`SolverConfig` settings), `[outputs]` and `[run]`; see
+`studies/grids/`.
 """
 
 import dataclasses
 import difflib
 import hashlib
-import inspect
 import json
 import tomllib
 from pathlib import Path
 
 import numpy as np
 
-from ._grid import SPECIAL_AXES, check_axes, fixed_rk4_steps, param_changes
+from ._grid import SPECIAL_AXES, check_axes, param_changes
 from ._params import NUMERIC_FIELDS, RotorParams
-from ._solve import SolverConfig, _check_rk4_stability, simulate
+from ._simulate import check_rk4_stability
+from ._solver import SOLVER_DEFAULTS, SolverConfig
 
 #: What `[outputs] keep` may list. `status` is always stored.
 OUTPUTS = ("poincare", "diagnostics", "rub_form", "lyapunov", "motion")
@@ -29,20 +30,23 @@ _TOP_KEYS = ("description", "axes", "params", "solver", "outputs", "run")
 _OUTPUT_KEYS = ("keep", "n_lyapunov")
 _RUN_KEYS = ("chunk_size",)
 _RANGE_KEYS = ("start", "stop", "num", "log")
-_SOLVER_DEFAULTS = {
-    name: p.default
-    for name, p in inspect.signature(simulate).parameters.items()
-    if p.kind is inspect.Parameter.KEYWORD_ONLY and name != "y0"
-}
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
-class Study:
+class GridStudy:
     """A validated grid study: the Cartesian product of `axes`, every point one trajectory.
 
-    `axes` maps each dimension name (in file order) to its 1-D values: `omega` (rad/s),
-    `E_coating` (Pa, E1 = E2), any numeric `RotorParams` field, and `ic` (indices into
-    `initial_states`, shape (n_ics, 8), m and m/s). `solver` holds `simulate` keywords.
+    **Fields:**
+
+    - `text`: the study file's text.
+    - `axes`: each dimension name (in file order) to its 1-D values: `omega` (rad/s),
+      `E_coating` (Pa, E1 = E2), any numeric `RotorParams` field, and `ic` (indices into
+      `initial_states`).
+    - `initial_states`: the starting states, shape (n_ics, 8) (m, m/s), or None (rest).
+    - `params`: the fixed `RotorParams`.
+    - `solver`: every `SolverConfig` setting, as plain values (the file's over the
+      defaults).
+    - `outputs`, `n_lyapunov`, `chunk_size`, `description`: as in the file.
     """
 
     text: str
@@ -56,9 +60,14 @@ class Study:
     description: str = ""
 
     @classmethod
-    def from_toml(cls, text: str, source: str = "study") -> "Study":
+    def from_toml(cls, text: str, source: str = "study") -> "GridStudy":
         """Parse and validate study text; errors are `ValueError`s naming `source`."""
         return _parse(text, source)
+
+    @property
+    def config(self) -> SolverConfig:
+        """The `SolverConfig` of every point, resolved."""
+        return SolverConfig(**self.solver).resolved()
 
     @property
     def dims(self) -> tuple[str, ...]:
@@ -97,8 +106,8 @@ class Study:
         return hashlib.sha256(text.encode()).hexdigest()
 
 
-def load_study(path) -> Study:
-    """Read and validate the study file at `path` (TOML); see `Study`."""
+def load_grid_study(path) -> GridStudy:
+    """Read and validate the grid-study file at `path` (TOML); see `GridStudy`."""
     path = Path(path)
     try:
         text = path.read_text()
@@ -145,17 +154,17 @@ def _parse(text, source):
         else:
             axes[name] = _axis_values(name, spec, fail)
     physical = {k: v for k, v in axes.items() if k != IC_AXIS}
+    cfg = SolverConfig(**solver)
     try:
-        checked = check_axes(params, physical, rk4_steps=fixed_rk4_steps(solver))
-        if "lyapunov" in outputs and fixed_rk4_steps(solver) is None:
-            # The exponent always takes fixed RK4 steps, even after an adaptive solve.
-            steps = solver.get("steps_per_rev") or solver.get("samples_per_rev", 256)
+        checked = check_axes(params, physical, rk4_steps=cfg.fixed_rk4_steps)
+        if "lyapunov" in outputs and cfg.fixed_rk4_steps is None:
+            # The exponent always takes fixed steps, even after an adaptive solve.
             grid_params = params.replace(**param_changes(checked))
-            _check_rk4_stability(grid_params, checked["omega"], steps)
+            check_rk4_stability(grid_params, checked["omega"], cfg.steps)
     except ValueError as error:
         fail(str(error))
     axes = {k: checked.get(k, v) for k, v in axes.items()}
-    return Study(
+    return GridStudy(
         text=text, axes=axes, initial_states=states, params=params, solver=solver,
         outputs=outputs, n_lyapunov=n_lyapunov, chunk_size=chunk_size, description=description,
     )  # fmt: skip
@@ -178,10 +187,10 @@ def _is_int(x):
 
 
 def _solver(table, fail):
-    _check_keys(table, tuple(_SOLVER_DEFAULTS), "solver.", fail)
+    _check_keys(table, tuple(SOLVER_DEFAULTS), "solver.", fail)
     for key, value in table.items():
-        default = _SOLVER_DEFAULTS[key]
-        if isinstance(default, bool) or key == "adaptive":  # adaptive: true, false or unset
+        default = SOLVER_DEFAULTS[key]
+        if key == "adaptive":  # true, false or unset
             ok, kind = isinstance(value, bool), "true or false"
         elif isinstance(default, str):
             ok, kind = isinstance(value, str), "a string"
@@ -191,14 +200,9 @@ def _solver(table, fail):
             ok, kind = _is_number(value), "a number"
         if not ok:
             fail(f"solver.{key} = {value!r} is not allowed: must be {kind}")
-    solver = {**_SOLVER_DEFAULTS, **table}
-    # The same checks `simulate` makes, with its defaults (see `SolverConfig`).
-    config = {k: v for k, v in solver.items() if k in SolverConfig.__dataclass_fields__}
-    config["steps_per_rev"] = solver["steps_per_rev"] or solver["samples_per_rev"]
-    if config["max_steps"] is None:
-        del config["max_steps"]
+    solver = {**SOLVER_DEFAULTS, **table}
     try:
-        SolverConfig(**config)
+        SolverConfig(**solver)  # the same checks `simulate` makes
     except ValueError as error:
         fail(f"solver.{error}")
     return solver
@@ -217,11 +221,6 @@ def _outputs(table, solver, fail):
         outputs.add("lyapunov")  # the motion type needs the exponent
         if solver["n_record"] < 2:
             fail(f"outputs 'motion' needs solver.n_record >= 2, got {solver['n_record']}")
-    if "lyapunov" in outputs and solver["contact"] != "smooth":
-        fail(
-            "outputs 'lyapunov' and 'motion' need solver.contact = 'smooth' (the exponent "
-            f"is that of the smoothed law), got {solver['contact']!r}"
-        )
     n_lyapunov = table.get("n_lyapunov", 100)
     if not _is_int(n_lyapunov) or n_lyapunov < 1:
         fail(f"outputs.n_lyapunov = {n_lyapunov!r} is not allowed: must be an integer >= 1")

@@ -1,0 +1,219 @@
+"""Classification of a trajectory: rub form, period, settling, Lyapunov exponent, motion.
+
+`classify` is the one place that turns a `Solution` into these classes; `bifurcation`,
+grids, grid studies and the command line all call it.
+"""
+
+import equinox as eqx
+import jax.numpy as jnp
+import numpy as np
+from jaxtyping import Array, ArrayLike, Float, Int
+
+from ._params import RotorParams
+from ._solution import Solution
+from ._solver import SolverConfig
+
+#: Rub forms, indexed by the codes `rub_form_code` returns.
+RUB_FORMS = ("no_rub", "partial_rub", "full_annular_rub")
+#: Motion types, indexed by the codes `motion_code` returns: period-n is code n − 1.
+MAX_PERIOD = 8
+MOTIONS = (*(f"period-{n}" for n in range(1, MAX_PERIOD + 1)), "quasi-periodic", "chaotic")
+QUASI_PERIODIC, CHAOTIC = MAX_PERIOD, MAX_PERIOD + 1
+
+#: Full annular rub: contact over at least this share of the window, and never lost.
+FULL_CONTACT_FRACTION = 0.999
+#: Stroboscopic samples n revolutions apart that agree within this (m) make period-n.
+PERIOD_ATOL = 1e-8
+#: A non-periodic response is chaotic when its largest Lyapunov exponent exceeds this many
+#: times the finite-time resolution 1/(n_rev T) of the estimate.
+CHAOS_RESOLUTIONS = 5.0
+
+
+def rub_form_code(
+    contact_fraction: ArrayLike,
+    n_contact_changes: ArrayLike,
+    *,
+    full_fraction: float = FULL_CONTACT_FRACTION,
+) -> Int[Array, "*batch"]:
+    """0 no rub (no contact in the window), 2 full annular rub (contact share ≥
+    `full_fraction` and no loss of contact), 1 partial rub (anything between)."""
+    fraction = jnp.asarray(contact_fraction)
+    full = (fraction >= full_fraction) & (jnp.asarray(n_contact_changes) == 0)
+    return jnp.where(fraction <= 0, 0, jnp.where(full, 2, 1))
+
+
+def rub_form(sol: Solution):
+    """The rub form of a `Solution`: a name of `RUB_FORMS`, or a NumPy array of names for
+    a batch."""
+    return _names(RUB_FORMS, rub_form_code(sol.contact_fraction, sol.n_contact_changes))
+
+
+def _names(table, codes):
+    names = np.asarray(table)[np.asarray(codes)]
+    return str(names) if names.ndim == 0 else names
+
+
+def stroboscopic_period(
+    poincare: Float[ArrayLike, "*batch n_samples dim"],
+    *,
+    atol: float = PERIOD_ATOL,
+    max_period: int = MAX_PERIOD,
+    components: slice | None = slice(0, 4),
+) -> Int[Array, "*batch"]:
+    """Smallest n ≤ `max_period` with |P_{k+n} − P_k| ≤ `atol` for every sample pair, else 0.
+
+    `components` picks what is compared (default the four displacements, m).
+    """
+    samples = jnp.asarray(poincare)
+    if components is not None:
+        samples = samples[..., components]
+    n_samples = samples.shape[-2]
+    if n_samples < 2:
+        raise ValueError(f"need at least 2 stroboscopic samples, got {n_samples}")
+    periods = []
+    for n in range(1, min(max_period, n_samples - 1) + 1):
+        gap = jnp.max(jnp.abs(samples[..., n:, :] - samples[..., :-n, :]), axis=(-1, -2))
+        periods.append(gap <= atol)
+    ok = jnp.stack(periods, axis=-1)
+    return jnp.where(jnp.any(ok, axis=-1), jnp.argmax(ok, axis=-1) + 1, 0)
+
+
+def chaos_threshold(omega: ArrayLike, n_rev: int) -> Float[Array, "*batch"]:
+    """The exponent (1/s) above which `motion_code` calls a response chaotic:
+    `CHAOS_RESOLUTIONS` / (n_rev T) for an estimate over `n_rev` revolutions of T = 2π/ω."""
+    return CHAOS_RESOLUTIONS * jnp.asarray(omega) / (2 * jnp.pi * n_rev)
+
+
+#: A window whose n-revolution gaps decay exponentially (log-gap against revolution correlates
+#: below SETTLING_CORRELATION), by at least SETTLING_FACTOR over the window, and end below
+#: SETTLING_ATOL (m), is still settling onto a period-n orbit.
+SETTLING_FACTOR, SETTLING_CORRELATION, SETTLING_ATOL = 2.0, -0.95, 1e-4
+
+
+def settling_period(
+    poincare: Float[ArrayLike, "*batch n_samples 8"], *, max_period: int = MAX_PERIOD
+) -> Int[Array, "*batch"]:
+    """Smallest n whose gaps |P_{k+n} − P_k| (displacements) decay exponentially over the
+    window (see `SETTLING_FACTOR`, `SETTLING_CORRELATION`, `SETTLING_ATOL`), else 0.
+
+    Light damping makes 300 revolutions too short at high speed; such a response is settling
+    onto a period-n orbit, not quasi-periodic. On a torus the gaps do not trend.
+    """
+    samples = jnp.asarray(poincare)[..., :4]
+    n_samples = samples.shape[-2]
+    found = []
+    for n in range(1, min(max_period, n_samples // 4) + 1):
+        gaps = jnp.max(jnp.abs(samples[..., n:, :] - samples[..., :-n, :]), axis=-1)
+        log_gap = jnp.log(gaps + 1e-300)
+        k = jnp.arange(gaps.shape[-1], dtype=float)
+        k_c = k - k.mean()
+        g_c = log_gap - log_gap.mean(axis=-1, keepdims=True)
+        slope = jnp.sum(k_c * g_c, axis=-1) / jnp.sum(k_c**2)
+        corr = jnp.sum(k_c * g_c, axis=-1) / jnp.sqrt(jnp.sum(k_c**2) * jnp.sum(g_c**2, axis=-1))
+        decays = -slope * (k[-1] - k[0]) >= jnp.log(SETTLING_FACTOR)
+        found.append(decays & (corr <= SETTLING_CORRELATION) & (gaps[..., -1] <= SETTLING_ATOL))
+    if not found:
+        return jnp.zeros(samples.shape[:-2], dtype=int)
+    ok = jnp.stack(found, axis=-1)
+    return jnp.where(jnp.any(ok, axis=-1), jnp.argmax(ok, axis=-1) + 1, 0)
+
+
+def motion_code(
+    period: ArrayLike, lyapunov: ArrayLike, threshold: ArrayLike
+) -> Int[Array, "*batch"]:
+    """Code into `MOTIONS`: period-n if `period` = n > 0, else chaotic when the largest
+    Lyapunov exponent exceeds `threshold` (see `chaos_threshold`), else quasi-periodic."""
+    period = jnp.asarray(period)
+    aperiodic = jnp.where(jnp.asarray(lyapunov) > threshold, CHAOTIC, QUASI_PERIODIC)
+    return jnp.where(period > 0, period - 1, aperiodic)
+
+
+def motion_name(code):
+    """Names of `motion_code` codes."""
+    return _names(MOTIONS, code)
+
+
+# --- the one classification -----------------------------------------------------------------
+
+
+class Classification(eqx.Module):
+    """The classes of one trajectory (batch dimensions lead when vmapped).
+
+    **Fields:**
+
+    - `rub_form`: code into `RUB_FORMS`.
+    - `period`: stroboscopic period n ≤ `MAX_PERIOD` of the recorded window (0: none).
+    - `settling_period`: the period the window is still settling onto (0: none).
+    - `lyapunov`: largest Lyapunov exponent (1/s; NaN when not computed).
+    - `chaos_threshold`: the exponent above which the motion is chaotic (1/s).
+    - `motion`: code into `MOTIONS` (−1 when the exponent was not computed).
+    """
+
+    rub_form: Int[Array, "*batch"]
+    period: Int[Array, "*batch"]
+    settling_period: Int[Array, "*batch"]
+    lyapunov: Float[Array, "*batch"]
+    chaos_threshold: Float[Array, "*batch"]
+    motion: Int[Array, "*batch"]
+
+
+#: Revolutions over which `classify` estimates the Lyapunov exponent, by default.
+N_LYAPUNOV = 100
+
+
+def lyapunov_scheme_name(cfg: SolverConfig) -> str:
+    """How `classify` computes the exponent after a solve of `cfg`: the fixed-step scheme
+    of the recorded window's contact law (see `rotorjax._solver.fixed_step_scheme`)."""
+    from ._solver import fixed_step_scheme
+
+    return type(fixed_step_scheme(cfg)).__name__
+
+
+def classify(
+    sol: Solution,
+    params: RotorParams,
+    cfg: SolverConfig,
+    *,
+    lyapunov: bool = True,
+    n_lyapunov: int = N_LYAPUNOV,
+) -> Classification:
+    """Classify a trajectory of `simulate` (traceable; vmap it over a batch).
+
+    **Arguments:**
+
+    - `sol`: the `Solution` (unbatched inside `vmap`).
+    - `params`, `cfg`: the model and the settings it was solved with.
+    - `lyapunov`: compute the largest Lyapunov exponent and the motion type.
+    - `n_lyapunov`: revolutions of the exponent, after the recorded window.
+
+    The period comes from the recorded stroboscopic points (`stroboscopic_period`); a
+    window still settling onto a period-n orbit (`settling_period`) counts as period-n.
+    The exponent is that of the same contact law as the recorded window, by its fixed-step
+    scheme at `cfg.steps` steps per revolution: the solve's own scheme where it is
+    fixed-step; `FixedRK4` after an adaptive smooth solve and `LocatedExact` after an
+    event-located exact one (`lyapunov_scheme_name` says which).
+    """
+    from ._analysis import scheme_lyapunov_exponent
+    from ._solver import fixed_step_scheme
+
+    n_samples = sol.poincare.shape[-2]
+    rub = rub_form_code(sol.contact_fraction, sol.n_contact_changes)
+    if n_samples >= 2:
+        period = stroboscopic_period(sol.poincare)
+        settling = settling_period(sol.poincare)
+    else:
+        period = settling = jnp.zeros_like(rub)
+    if lyapunov:
+        if n_samples < 2:
+            raise ValueError(
+                f"n_record = {n_samples} is not allowed for the motion type: must be >= 2"
+            )
+        lam = scheme_lyapunov_exponent(
+            fixed_step_scheme(cfg), params, sol.omega, sol.y_final, cfg, n_rev=n_lyapunov
+        )
+        threshold = chaos_threshold(sol.omega, n_lyapunov)
+        motion = motion_code(jnp.where(period > 0, period, settling), lam, threshold)
+    else:
+        lam = threshold = jnp.full(rub.shape, jnp.nan)
+        motion = jnp.full(rub.shape, -1)
+    return Classification(rub, period, settling, lam, threshold, motion)

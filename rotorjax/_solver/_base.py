@@ -1,0 +1,128 @@
+"""The solver family's base: `AbstractScheme` and the contact statistics every scheme keeps.
+
+A scheme integrates Eq. (26) in two parts: the transient (`n_transient` revolutions from
+t = 0, keeping the stroboscopic points) and the recorded window (`n_record` revolutions at
+`samples_per_rev` samples each). `TransientThenRecord` composes two schemes.
+"""
+
+import abc
+
+import equinox as eqx
+import jax.numpy as jnp
+from jaxtyping import Array, Float
+
+from .._solution import NONFINITE, SUCCESS
+from .._vector_field import Coefficients
+from ._config import SolverConfig
+
+
+class Stats(eqx.Module):
+    """Contact diagnostics accumulated while stepping."""
+
+    max_p: Array  # largest penetration in the recorded window, m
+    contact_time: Array  # time in contact in the recorded window, s
+    changes: Array  # contact onsets plus losses in the recorded window
+    in_contact: Array
+    first_contact: Array  # first onset from t = 0, s (inf: none)
+    status: Array
+
+    @classmethod
+    def start(cls, p0):
+        return cls(
+            max_p=jnp.asarray(-jnp.inf),
+            contact_time=jnp.asarray(0.0),
+            changes=jnp.asarray(0),
+            in_contact=p0 > 0,
+            first_contact=jnp.where(p0 > 0, 0.0, jnp.inf),
+            status=jnp.asarray(SUCCESS),
+        )
+
+    def reset_window(self):
+        return eqx.tree_at(
+            lambda s: (s.max_p, s.contact_time, s.changes),
+            self,
+            (jnp.asarray(-jnp.inf), jnp.asarray(0.0), jnp.asarray(0)),
+        )
+
+    def after_step(self, p_prev, p_new, t_prev, t_new, record, t_located=None):
+        """The statistics after a step from p_prev at t_prev to p_new at t_new.
+
+        An onset's time is interpolated linearly in p over the step, unless the step
+        located it (`t_located`, inf where it did not)."""
+        onset = (p_prev <= 0) & (p_new > 0)
+        t_cross = t_prev + (t_new - t_prev) * (-p_prev) / jnp.where(onset, p_new - p_prev, 1.0)
+        if t_located is not None:
+            t_cross = jnp.where(jnp.isfinite(t_located), t_located, t_cross)
+        first = jnp.where(jnp.isinf(self.first_contact) & onset, t_cross, self.first_contact)
+        new_in = p_new > 0
+        changed = new_in != self.in_contact
+        finite = jnp.isfinite(p_new)
+        return Stats(
+            max_p=jnp.maximum(self.max_p, p_new) if record else self.max_p,
+            contact_time=self.contact_time + jnp.where(new_in, t_new - t_prev, 0.0) * record,
+            changes=self.changes + changed.astype(int) * record,
+            in_contact=new_in,
+            first_contact=first,
+            status=jnp.where(finite, self.status, NONFINITE),
+        )
+
+
+class Transient(eqx.Module):
+    """The end of the transient: the state, the statistics so far, and the stroboscopic
+    points y(kT), k < n_transient."""
+
+    y: Float[Array, "8"]
+    stats: Stats
+    strobes: Float[Array, "n_transient 8"]
+
+
+class Record(eqx.Module):
+    """The recorded window: sample times and states, the final state, the statistics and
+    the share of the window in contact."""
+
+    ts: Float[Array, " n_samples"]
+    ys: Float[Array, "n_samples 8"]
+    y_final: Float[Array, "8"]
+    stats: Stats
+    contact_fraction: Float[Array, ""]
+
+
+def record_times(period, cfg: SolverConfig):
+    """The sample times of the recorded window (s)."""
+    i = jnp.arange(cfg.n_record * cfg.samples_per_rev)
+    return (cfg.n_transient + i / cfg.samples_per_rev) * period
+
+
+class AbstractScheme(eqx.Module):
+    """A way of integrating Eq. (26): the transient, then the recorded window.
+
+    Subclasses implement `transient` and `record`; `run` does one then the other and may
+    be overridden by a scheme that solves both in one go. `contact_name` says which
+    contact law the scheme integrates (`"smooth"` or `"exact"`).
+    """
+
+    @abc.abstractmethod
+    def transient(
+        self, coeffs: Coefficients, omega: Array, y0: Array, cfg: SolverConfig
+    ) -> Transient:
+        """Integrate `cfg.n_transient` revolutions from `y0` at t = 0."""
+
+    @abc.abstractmethod
+    def record(
+        self, coeffs: Coefficients, omega: Array, y: Array, stats: Stats, cfg: SolverConfig
+    ) -> Record:
+        """Integrate the recorded window from `y` at t = n_transient T."""
+
+    @property
+    @abc.abstractmethod
+    def contact_name(self) -> str:
+        """`"smooth"` or `"exact"`: the contact law this scheme integrates."""
+
+    @abc.abstractmethod
+    def normal_force_law(self, coeffs: Coefficients):
+        """F_N(p) as integrated, for the reported `max_normal_force`."""
+
+    def run(self, coeffs: Coefficients, omega: Array, y0: Array, cfg: SolverConfig):
+        """(transient, record): both parts, one after the other."""
+        start = self.transient(coeffs, omega, y0, cfg)
+        return start, self.record(coeffs, omega, start.y, start.stats, cfg)

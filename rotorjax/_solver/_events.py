@@ -1,0 +1,131 @@
+"""`EventExact`: the exact law by Tsit5, every contact change a located `diffrax.Event`."""
+
+import diffrax
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import optimistix as optx
+from jaxtyping import Array
+
+from .._contact import ExactContact
+from .._solution import NONFINITE, SUCCESS, TOO_MANY_EVENTS, status_from_diffrax
+from .._vector_field import coefficient_field, contact_law, penetration
+from ._base import AbstractScheme, Record, Stats, Transient, record_times
+
+
+class _EventState(eqx.Module):
+    t: Array
+    y: Array
+    side: Array  # +1 in contact, −1 out of contact
+    stats: Stats
+    n_iter: Array
+
+
+class EventExact(AbstractScheme):
+    """The exact law of Eq. (20), every onset and loss of contact located.
+
+    Each sample interval is integrated adaptively (Tsit5, PID, `rtol`, `atol`, at most
+    `max_steps` per segment). A `diffrax.Event` on the real-valued s·p (s = ±1 the
+    current side, downcrossings only) stops the solve at each onset or loss, located by
+    `optimistix.Newton` to `root_tol` (s); a `lax.while_loop` restarts it until the
+    interval is done, at most `max_events` times.
+    """
+
+    contact: ExactContact = ExactContact()
+
+    @property
+    def contact_name(self):
+        return "exact"
+
+    def normal_force_law(self, coeffs):
+        return contact_law(coeffs, self.contact)
+
+    def _advance(self, coeffs, omega, cfg):
+        contact = self.contact
+
+        def field(t, y, args):
+            return coefficient_field(t, y, coeffs, omega, contact)
+
+        def side_distance(t, y, args, **kwargs):
+            return args * penetration(y, coeffs.delta0)
+
+        term = diffrax.ODETerm(field)
+        event = diffrax.Event(
+            side_distance, optx.Newton(rtol=cfg.root_tol, atol=cfg.root_tol), direction=False
+        )
+        controller = diffrax.PIDController(rtol=cfg.rtol, atol=cfg.atol)
+
+        def advance(state: _EventState, t_end, record):
+            def cond(s):
+                return (s.t < t_end) & (s.n_iter < cfg.max_events) & (s.stats.status == SUCCESS)
+
+            def body(s):
+                sol = diffrax.diffeqsolve(
+                    term, diffrax.Tsit5(), s.t, t_end, t_end - s.t, s.y, args=s.side,
+                    stepsize_controller=controller, event=event,
+                    saveat=diffrax.SaveAt(t1=True), max_steps=cfg.max_steps, throw=False,
+                )  # fmt: skip
+                t_new, y_new = sol.ts[-1], sol.ys[-1]
+                hit = sol.event_mask
+                st = s.stats
+                onset = hit & (s.side < 0)
+                status = jnp.maximum(st.status, status_from_diffrax(sol.result))
+                max_p = st.max_p
+                if record:
+                    max_p = jnp.maximum(max_p, penetration(y_new, coeffs.delta0))
+                stats = Stats(
+                    max_p=max_p,
+                    contact_time=st.contact_time + jnp.where(s.side > 0, t_new - s.t, 0.0) * record,
+                    changes=st.changes + hit.astype(int) * record,
+                    in_contact=jnp.where(hit, s.side < 0, st.in_contact),
+                    first_contact=jnp.where(
+                        onset & jnp.isinf(st.first_contact), t_new, st.first_contact
+                    ),
+                    status=jnp.where(
+                        jnp.all(jnp.isfinite(y_new)) | (status != SUCCESS), status, NONFINITE
+                    ),
+                )
+                side = jnp.where(hit, -s.side, s.side)
+                return _EventState(t_new, y_new, side, stats, s.n_iter + 1)
+
+            state = jax.lax.while_loop(
+                cond, body, eqx.tree_at(lambda s: s.n_iter, state, jnp.asarray(0))
+            )
+            too_many = (state.t < t_end) & (state.stats.status == SUCCESS)
+            status = jnp.where(too_many, TOO_MANY_EVENTS, state.stats.status)
+            return eqx.tree_at(lambda s: (s.t, s.stats.status), state, (t_end, status))
+
+        return advance
+
+    @staticmethod
+    def _start(coeffs, y0, t0, stats=None):
+        p0 = penetration(y0, coeffs.delta0)
+        stats = Stats.start(p0) if stats is None else stats
+        side = jnp.where(p0 > 0, 1.0, -1.0)
+        return _EventState(jnp.asarray(t0, dtype=float), y0, side, stats, jnp.asarray(0))
+
+    def transient(self, coeffs, omega, y0, cfg):
+        advance = self._advance(coeffs, omega, cfg)
+        period, n_sub = 2 * jnp.pi / omega, cfg.samples_per_rev
+
+        def revolution(state, k):
+            def interval(j, s):
+                return advance(s, (k + (j + 1) / n_sub) * period, False)
+
+            return jax.lax.fori_loop(0, n_sub, interval, state), state.y
+
+        start = self._start(coeffs, y0, 0.0)
+        state, strobes = jax.lax.scan(revolution, start, jnp.arange(cfg.n_transient))
+        return Transient(state.y, state.stats, strobes)
+
+    def record(self, coeffs, omega, y, stats, cfg):
+        advance = self._advance(coeffs, omega, cfg)
+        period, n_sub = 2 * jnp.pi / omega, cfg.samples_per_rev
+
+        def sample(state, i):
+            return advance(state, (cfg.n_transient + (i + 1) / n_sub) * period, True), state.y
+
+        state = self._start(coeffs, y, cfg.n_transient * period, stats.reset_window())
+        state, ys = jax.lax.scan(sample, state, jnp.arange(cfg.n_record * n_sub))
+        fraction = state.stats.contact_time / (cfg.n_record * period)
+        return Record(record_times(period, cfg), ys, state.y, state.stats, fraction)
