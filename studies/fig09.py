@@ -1,6 +1,19 @@
-"""Fig. 9 of the paper: python studies/fig09.py [--quick] [--out DIR]."""
+"""Fig. 9 of the paper, bifurcation diagrams over 100–900 rad/s:
+`python -m studies.fig09 [--quick] [--out DIR]`."""
 
-from rotorjax._reproduce import study_main
+import rotorjax as rj
+
+from ._common import BETA_LOADED, diagram, main, output_folder
+
+
+def figure(out, quick=False) -> dict:
+    """Bifurcation diagrams 100–900 rad/s without (a) and with (b) axial load N = 0.5 P0."""
+    out = output_folder(out)
+    return {
+        "a": diagram(rj.RotorParams(), out, "fig09a", "(a) β = 0", quick),
+        "b": diagram(rj.RotorParams(beta=BETA_LOADED), out, "fig09b", "(b) β = 0.5", quick),
+    }
+
 
 if __name__ == "__main__":
-    study_main("9")
+    main(figure="fig09")

@@ -1,6 +1,20 @@
-"""Fig. 10 of the paper: python studies/fig10.py [--quick] [--out DIR]."""
+"""Fig. 10 of the paper, refined bifurcation diagrams over 100–200 rad/s:
+`python -m studies.fig10 [--quick] [--out DIR]`."""
 
-from rotorjax._reproduce import study_main
+import rotorjax as rj
+
+from ._common import BETA_LOADED, diagram, main, output_folder
+
+
+def figure(out, quick=False) -> dict:
+    """Refined diagrams over 100–200 rad/s, without and with axial load."""
+    out = output_folder(out)
+    kw = dict(omega_min=100.0, omega_max=200.0, n_full=201)
+    return {
+        "a": diagram(rj.RotorParams(), out, "fig10a", "(a) β = 0", quick, **kw),
+        "b": diagram(rj.RotorParams(beta=BETA_LOADED), out, "fig10b", "(b) β = 0.5", quick, **kw),
+    }
+
 
 if __name__ == "__main__":
-    study_main("10")
+    main(figure="fig10")

@@ -1,5 +1,7 @@
-"""The paper studies: every study runs in quick mode; the paper's quantitative claims."""
+"""The paper studies (`python -m studies`): every study runs in quick mode and writes its files;
+the command line; the paper's quantitative claims."""
 
+import importlib
 import json
 import subprocess
 import sys
@@ -9,34 +11,95 @@ import numpy as np
 import pytest
 
 import rotorjax as rj
-from rotorjax._reproduce import STUDIES, reproduce
 
 ROOT = Path(__file__).parent.parent
+sys.path.insert(0, str(ROOT))  # studies/ is a package beside rotorjax, not installed
+common = importlib.import_module("studies._common")
+
+# What each study writes, in quick mode as in full.
+FILES = {
+    "fig06": ["fig06.png", "fig06.json"]
+    + [f"fig06_bifurcation_{s}.{x}" for s in ("default", "calibrated") for x in ("png", "nc")],
+    "fig08": ["fig08.png", "fig08.json"],
+    "fig09": [f"fig09{p}.{x}" for p in "ab" for x in ("png", "nc")],
+    "fig10": [f"fig10{p}.{x}" for p in "ab" for x in ("png", "nc")],
+    "fig11": ["fig11.png", "fig11.json"],
+    "fig12": [
+        f"fig12_{c}_{E}GPa.{x}"
+        for c in ("internal", "external")
+        for E in (10, 1)
+        for x in ("png", "nc")
+    ],
+    "fig13": ["fig13.png", "fig13.json"],
+    "fig14": [f"fig14_{k}MNm.{x}" for k in (2, 200) for x in ("png", "nc")],
+    "fig15": ["fig15.png", "fig15.json"],
+    "sensitivity_maps": ["sensitivity_maps.png", "sensitivity_maps.json"]
+    + [f"sensitivity_max_normal_force_{a}.nc" for a in ("E_coating", "k_s")],
+}
+
+
+def test_the_registry_names_every_study():
+    assert set(FILES) == set(common.FIGURES + common.EXTRAS)
+    assert common.figure_names() == list(common.FIGURES)  # no names: the paper's figures
 
 
 @pytest.fixture(scope="module")
 def quick_run(tmp_path_factory):
     out = tmp_path_factory.mktemp("studies")
-    return out, reproduce(out=out, quick=True)
+    return out, common.run(common.FIGURES + common.EXTRAS, out=out, quick=True)
 
 
-@pytest.mark.parametrize("figure", list(STUDIES))
-def test_study_runs_quick_and_writes_its_files(quick_run, figure):
+@pytest.mark.parametrize("name", list(FILES))
+def test_study_runs_quick_and_writes_its_files(quick_run, name):
     out, summary = quick_run
-    pngs = sorted(out.glob(f"fig{int(figure):02d}*.png"))
-    data = sorted(out.glob(f"fig{int(figure):02d}*.nc")) + sorted(
-        out.glob(f"fig{int(figure):02d}*.json")
-    )
-    assert pngs and all(p.stat().st_size > 0 for p in pngs)
-    assert data
-    assert f"fig{figure}" in summary
+    for file in FILES[name]:
+        assert (out / file).stat().st_size > 0, file
+    assert common.summary_key(name) in summary
 
 
-def test_study_script_runs_from_the_command_line(tmp_path):
-    cmd = [sys.executable, str(ROOT / "studies" / "fig08.py"), "--quick", "--out", str(tmp_path)]
-    out = subprocess.run(cmd, capture_output=True, text=True, check=True)
+def test_the_summary_holds_every_study(quick_run):
+    out, summary = quick_run
+    assert json.loads((out / "summary_quick.json").read_text()) == json.loads(json.dumps(summary))
+    # The keys are those of the former `rotorjax reproduce`: "fig6", "fig8" … "fig15".
+    keys = ["fig6", *(f"fig{n}" for n in range(8, 16)), "sensitivity_maps"]
+    assert sorted(summary) == sorted(keys)
+    written = {p.name for p in out.iterdir()}
+    assert written == {f for files in FILES.values() for f in files} | {"summary_quick.json"}
+
+
+@pytest.mark.parametrize(
+    ("names", "expected"),
+    [
+        (["9", "fig9", "fig09", "FIG10"], ["fig09", "fig10"]),
+        (["6", "sensitivity_maps"], ["fig06", "sensitivity_maps"]),
+    ],
+)
+def test_figure_names(names, expected):
+    assert common.figure_names(names) == expected
+
+
+def test_unknown_figure_exits_2_before_any_compute(tmp_path, monkeypatch, capsys):
+    def must_not_run(name):
+        raise AssertionError(f"{name} ran")
+
+    monkeypatch.setattr(common, "figure_function", must_not_run)
+    out = tmp_path / "out"
+    with pytest.raises(SystemExit) as exit_info:
+        common.main(["fig09", "fig07", "--quick", "--out", str(out)])
+    assert exit_info.value.code == 2
+    message = capsys.readouterr().err
+    assert "fig07" in message and "fig06" in message and "sensitivity_maps" in message
+    with pytest.raises(ValueError, match="fig16"):
+        common.run(["fig16"], out=out)
+    assert not out.exists()
+
+
+def test_studies_run_from_the_command_line(tmp_path):
+    cmd = [sys.executable, "-m", "studies", "fig08", "--quick", "--out", str(tmp_path)]
+    out = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, check=True)
     assert json.loads(out.stdout)["fig8"]["k_eq_decreasing"]
-    assert (tmp_path / "fig08.png").exists()
+    assert (tmp_path / "fig08.png").stat().st_size > 0
+    assert json.loads((tmp_path / "summary_quick.json").read_text()) == json.loads(out.stdout)
 
 
 def test_fig8_trends(quick_run):
@@ -56,6 +119,18 @@ def test_fig6_eq18_against_the_fe_shaft(quick_run):
     assert loaded["alpha_sine_over_fe_small"] == pytest.approx(1.0, abs=0.1)
     assert loaded["max_error_eq18"] > 0.3 > 0.03 > abs(loaded["max_error_calibrated"])
     assert loaded["alpha_factor"] < 1 and loaded["calibration"]["converged"]
+
+
+def test_fig6_fe_shaft_against_the_beam_column(quick_run):
+    fig6 = quick_run[1]["fig6"]
+    # Cubic elements carry a midspan point load exactly: the FE's small-δr stiffness is the
+    # beam-column's, to the fit at N = 0 and to the 16-element mesh under N.
+    assert fig6["beta=0"]["k_fe_small"] == pytest.approx(fig6["beta=0"]["k_beam_column"], rel=1e-6)
+    for case in fig6["beta=0"], fig6["beta=0.5"]:
+        assert case["k_fe_small"] == pytest.approx(case["k_beam_column"], rel=1e-2)
+        # The exact linear shape lowers the Galerkin cubic term towards the FE's.
+        assert case["alpha_fe_small"] < case["alpha_linear_shape"] < case["alpha_sine_galerkin"]
+        assert case["alpha_linear_shape"] == pytest.approx(case["alpha_fe_small"], rel=0.02)
 
 
 FIRST_RUB = dict(n_transient=300, n_record=8)
