@@ -9,13 +9,13 @@ import numpy as np
 def model_constants(params):
     """The constants of Eq. (26) as a float64 vector, from a `rotorjax.RotorParams`."""
     p1, p2 = params.stage_thresholds
-    import rotorjax as rj
+    from rotorjax import equations as eq
 
     return np.array(
         [
             params.m1, params.m2, params.e, params.c_eq, params.k_eq, params.alpha,
             params.k_s, params.c_s, params.k_h, params.k_c, params.mu, params.delta0,
-            p1, p2, rj.low_rub_coefficient(params.chi), rj.rub_coefficient(params.chi),
+            p1, p2, eq.low_rub_coefficient(params.chi), eq.rub_coefficient(params.chi),
         ],
         dtype=np.float64,
     )  # fmt: skip

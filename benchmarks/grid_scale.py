@@ -65,14 +65,14 @@ def _peak_mb():
 
 
 def _study(spec):
-    from rotorjax._study import Study
+    from rotorjax._study import GridStudy
 
     n = max(1, round(spec["points"] / PER_OMEGA[spec["grid"]]))
     text = STUDY.format(
         axes=AXES[spec["grid"]].format(n=n), n_transient=spec["n_transient"],
         n_record=spec["n_record"], steps=W9["steps"], chunk_size=spec["chunk_size"],
     )  # fmt: skip
-    return Study.from_toml(text, "grid_scale")
+    return GridStudy.from_toml(text, "grid_scale")
 
 
 def _reference(spec):
@@ -138,14 +138,14 @@ def _reference(spec):
 
 
 def _grid(spec):
-    """The study through `rotorjax.run_study` into a fresh store."""
-    from rotorjax._runner import run_study
+    """The study through `rotorjax.run_grid_study` into a fresh store."""
+    from rotorjax._runner import run_grid_study
 
     study = _study(spec)
     store = Path(spec["store"])
     shutil.rmtree(store, ignore_errors=True)
     t0 = time.perf_counter()
-    summary = run_study(study, store, progress=False)
+    summary = run_grid_study(study, store, progress=False)
     wall = time.perf_counter() - t0
     loop_s = summary["points"] / summary["trajectories_per_s"]
     store_mb = sum(f.stat().st_size for f in store.rglob("*") if f.is_file()) / 2**20

@@ -11,7 +11,7 @@ import jax.numpy as jnp
 import numpy as np
 
 import rotorjax as rj
-from rotorjax._solve import _Stats, _update_stats, located_stepper, rk4_stepper, unstack_state
+from rotorjax._solver import Stats, located_stepper, rk4_stepper, unstack_state
 from rotorjax._vector_field import Coefficients, penetration
 
 N_TRAJ, N_STEPS = 401, 2000
@@ -50,10 +50,10 @@ def _steps(contact, with_stats, located=False):
             y_new = step(n, y)
             if with_stats:
                 p0, p1 = penetration(y, coeffs.delta0), penetration(y_new, coeffs.delta0)
-                stats = _update_stats(stats, p0, p1, n * dt, (n + 1) * dt, True)
+                stats = stats.after_step(p0, p1, n * dt, (n + 1) * dt, True)
             return y_new, stats
 
-        stats = _Stats.start(penetration(y0, coeffs.delta0))
+        stats = Stats.start(penetration(y0, coeffs.delta0))
         return jax.lax.fori_loop(0, N_STEPS, body, (unstack_state(y0), stats))[0]
 
     return jax.vmap(one)

@@ -169,6 +169,7 @@ def lyapunov_scheme_name(cfg: SolverConfig) -> str:
     return type(fixed_step_scheme(cfg)).__name__
 
 
+@eqx.filter_jit
 def classify(
     sol: Solution,
     params: RotorParams,

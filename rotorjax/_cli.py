@@ -32,26 +32,44 @@ def _add_model_options(p):
     p.add_argument("--json", action="store_true", help="print JSON")
 
 
-def _add_solver_options(p):
-    from ._solve import CONTACT_MODES
+#: The solver settings each command takes as flags (all from `SolverConfig`).
+SOLVE_FLAGS = ("n_transient", "n_record", "samples_per_rev", "steps_per_rev", "contact",
+               "adaptive", "epsilon", "rtol", "atol", "max_steps", "max_events")  # fmt: skip
+_ADAPTIVE = {"auto": None, "yes": True, "no": False}
 
-    p.add_argument("--contact", choices=CONTACT_MODES, default="smooth")
-    p.add_argument(
-        "--adaptive", choices=("auto", "yes", "no"), default="auto",
-        help="adaptive steps (auto: the mode's default; 'exact' with 'no': fixed RK4 steps, "
-        "each contact change located)",
-    )  # fmt: skip
-    p.add_argument("--n-transient", type=int, default=300, help="transient revolutions")
-    p.add_argument("--n-record", type=int, default=64, help="recorded revolutions")
-    p.add_argument("--samples-per-rev", type=int, default=256)
+
+def _add_solver_options(p, names=SOLVE_FLAGS, defaults=None):
+    """Add a flag for each `SolverConfig` setting in `names`: its default, type and help
+    come from `SolverConfig` (or `defaults`, where a command has its own)."""
+    from ._solver import CONTACT_MODES, SOLVER_DEFAULTS, SOLVER_HELP
+
+    defaults = {**SOLVER_DEFAULTS, **(defaults or {})}
+    for name in names:
+        flag = "--" + name.replace("_", "-")
+        default, info = defaults[name], SOLVER_HELP[name]
+        units = f", {info['units']}" if info["units"] else ""
+        text = info["help"] + units + ("" if default is None else f" (default: {default})")
+        if name == "contact":
+            p.add_argument(flag, choices=CONTACT_MODES, default=default, help=text)
+        elif name == "adaptive":
+            p.add_argument(
+                flag, choices=tuple(_ADAPTIVE), default="auto",
+                help="adaptive steps (auto: the mode's default; 'exact' with 'no': fixed RK4 "
+                "steps, each contact change located)",
+            )  # fmt: skip
+        elif name in ("steps_per_rev", "max_steps") or isinstance(default, int):
+            p.add_argument(flag, type=int, default=default, help=text)
+        else:
+            p.add_argument(flag, type=float, default=default, help=text)
+    p.set_defaults(solver_flags=tuple(names))
 
 
 def _solver_kwargs(args):
-    adaptive = {"auto": None, "yes": True, "no": False}[args.adaptive]
-    return dict(
-        contact=args.contact, adaptive=adaptive, n_transient=args.n_transient,
-        n_record=args.n_record, samples_per_rev=args.samples_per_rev,
-    )  # fmt: skip
+    """The `SolverConfig` settings given on the command line."""
+    settings = {name: getattr(args, name) for name in args.solver_flags}
+    if "adaptive" in settings:
+        settings["adaptive"] = _ADAPTIVE[settings["adaptive"]]
+    return settings
 
 
 def _emit(out: dict, as_json: bool, number_format: str = "") -> None:
@@ -77,36 +95,28 @@ def _cmd_info(args):
 
 
 def _cmd_simulate(args):
-    from ._analysis import (
-        chaos_threshold,
-        lyapunov_exponent,
-        motion_code,
-        motion_name,
-        rub_form,
-        stroboscopic_period,
-    )
-    from ._solve import simulate
+    from ._classify import classify, lyapunov_scheme_name
+    from ._simulate import simulate
+    from ._solver import SolverConfig
+    from ._variables import class_name, json_key
 
     params = _params_from(args)
-    sol = simulate(params, args.omega, **_solver_kwargs(args))
-    lam = lyapunov_exponent(
-        params, args.omega, sol.y_final, n_rev=args.n_lyapunov, steps_per_rev=args.samples_per_rev
-    )
-    period = stroboscopic_period(sol.poincare) if args.n_record > 1 else 0
-    motion = motion_name(motion_code(period, lam, chaos_threshold(args.omega, args.n_lyapunov)))
-    out = {
-        "omega": args.omega,
-        "beta": args.beta,
-        "contact_fraction": float(sol.contact_fraction),
-        "max_penetration_m": float(sol.max_penetration),
-        "max_normal_force_N": float(sol.max_normal_force),
-        "n_contact_changes": int(sol.n_contact_changes),
-        "poincare_y1": np.asarray(sol.poincare[:, 1]).tolist(),
-        "status": sol.status_name,
-        "rub_form": rub_form(sol),
-        "motion": motion,
-        "lyapunov": float(lam),
-    }
+    settings = _solver_kwargs(args)
+    sol = simulate(params, args.omega, **settings)
+    cfg = SolverConfig(**settings).resolved()
+    motion = args.n_record >= 2
+    classes = classify(sol, params, cfg, lyapunov=motion, n_lyapunov=args.n_lyapunov)
+    out = {"omega": args.omega, "beta": args.beta}
+    for name in ("contact_fraction", "max_penetration", "max_normal_force"):
+        out[json_key(name)] = float(getattr(sol, name))
+    out["n_contact_changes"] = int(sol.n_contact_changes)
+    out["poincare_y1"] = np.asarray(sol.poincare[:, 1]).tolist()
+    out["status"] = sol.status_name
+    out["rub_form"] = class_name("rub_form", classes.rub_form)
+    out["period"] = int(classes.period)
+    out["motion"] = class_name("motion", classes.motion) if motion else None
+    out["lyapunov"] = float(classes.lyapunov) if motion else None
+    out["lyapunov_scheme"] = lyapunov_scheme_name(cfg) if motion else None
     if args.plot:
         _simulate_plots(sol, params, args.plot)
     if args.json:
@@ -151,9 +161,8 @@ def _cmd_bifurcation(args):
     omegas = np.linspace(args.omega_min, args.omega_max, args.n)
     ds = bifurcation(
         params, omegas, ics=args.ics, continuation=args.continuation,
-        n_transient=args.n_transient, n_record=args.n_record,
-        samples_per_rev=args.samples_per_rev, lyapunov=not args.no_lyapunov,
-        batch_size=args.batch_size, progress=not args.json,
+        lyapunov=not args.no_lyapunov, n_lyapunov=args.n_lyapunov,
+        batch_size=args.batch_size, progress=not args.json, **_solver_kwargs(args),
     )  # fmt: skip
     stem = f"bifurcation_beta{args.beta:g}"
     ds.attrs.update(beta=args.beta, command=" ".join(sys.argv))
@@ -200,13 +209,6 @@ def _cmd_first_rub(args):
         print(f"first rub at {speed:g} rad/s (beta = {args.beta:g})")
 
 
-def _cmd_reproduce(args):
-    from ._reproduce import reproduce
-
-    summary = reproduce(args.figures, out=args.out, quick=args.quick)
-    print(json.dumps(summary, indent=None if args.json else 1))
-
-
 def _cmd_sensitivity(args):
     from ._sensitivity import sensitivity
 
@@ -214,8 +216,7 @@ def _cmd_sensitivity(args):
     wrt = tuple(name.strip() for name in args.wrt.split(",") if name.strip())
     sens = sensitivity(
         params, args.omega, response=args.response, wrt=wrt, method=args.method,
-        n_transient=args.n_transient, n_record=args.n_record, steps_per_rev=args.steps_per_rev,
-        n_lyapunov=args.n_lyapunov,
+        n_lyapunov=args.n_lyapunov, **_solver_kwargs(args),
     )  # fmt: skip
     out = {"omega": args.omega, "beta": args.beta, **sens.as_dict()}
     _emit(out, args.json)
@@ -249,17 +250,17 @@ def _cmd_calibrate(args):
 def _cmd_grid(args):
     import signal
 
-    from ._runner import run_study
-    from ._study import load_study
+    from ._runner import run_grid_study
+    from ._study import load_grid_study
 
-    study = load_study(args.study)
+    study = load_grid_study(args.study)
 
     def interrupt(signum, frame):
         raise KeyboardInterrupt
 
     previous = signal.signal(signal.SIGTERM, interrupt)
     try:
-        summary = run_study(
+        summary = run_grid_study(
             study, args.store, progress=not (args.quiet or args.json),
             process_index=args.process_id, process_count=args.num_processes,
         )  # fmt: skip
@@ -275,6 +276,10 @@ def _cmd_grid(args):
 
 
 def build_parser() -> argparse.ArgumentParser:
+    """The `rotorjax` argument parser."""
+    from ._classify import N_LYAPUNOV
+    from ._sensitivity import SENSITIVITY_DEFAULTS
+
     parser = argparse.ArgumentParser(
         prog="rotorjax", description="Rotor-casing system under axial load and radial rub."
     )
@@ -288,7 +293,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--omega", type=float, required=True, help="rotational speed, rad/s")
     _add_model_options(p)
     _add_solver_options(p)
-    p.add_argument("--n-lyapunov", type=int, default=100, help="revolutions for the exponent")
+    p.add_argument("--n-lyapunov", type=int, default=N_LYAPUNOV,
+                   help="revolutions for the exponent")  # fmt: skip
     p.add_argument("--plot", metavar="DIR", default=None, help="write orbit, waveform, spectrum")
     p.set_defaults(func=_cmd_simulate)
 
@@ -299,10 +305,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--n", type=int, default=401, help="number of speeds")
     p.add_argument("--ics", type=int, default=1, help="initial states per speed (rest first)")
     p.add_argument("--continuation", choices=("up", "down"), default=None)
-    p.add_argument("--n-transient", type=int, default=300)
-    p.add_argument("--n-record", type=int, default=64)
-    p.add_argument("--samples-per-rev", type=int, default=256)
+    _add_solver_options(p)
     p.add_argument("--no-lyapunov", action="store_true", help="skip exponents and motion types")
+    p.add_argument("--n-lyapunov", type=int, default=N_LYAPUNOV,
+                   help="revolutions for the exponent")  # fmt: skip
     p.add_argument("--batch-size", type=int, default=32, help="points per compiled batch")
     p.add_argument("--out", default="out", help="output folder (default ./out)")
     p.set_defaults(func=_cmd_bifurcation)
@@ -315,13 +321,6 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--step", type=float, default=1.0)
     p.set_defaults(func=_cmd_first_rub)
 
-    p = sub.add_parser("reproduce", help="rerun the paper's figures (studies/)")
-    p.add_argument("figures", nargs="*", help="figure numbers, e.g. 9 11 (default: all)")
-    p.add_argument("--quick", action="store_true", help="coarse grids, short runs")
-    p.add_argument("--out", default="studies/out", help="output folder")
-    p.add_argument("--json", action="store_true", help="compact JSON")
-    p.set_defaults(func=_cmd_reproduce)
-
     p = sub.add_parser("sensitivity", help="exact derivatives of a response (E_coating, k_s)")
     p.add_argument("--omega", type=float, required=True, help="rotational speed, rad/s")
     _add_model_options(p)
@@ -331,10 +330,10 @@ def build_parser() -> argparse.ArgumentParser:
         help="mean_amplitude, max_penetration, max_normal_force or a state name (y1, ...)",
     )  # fmt: skip
     p.add_argument("--method", choices=("auto", "periodic", "trajectory"), default="auto")
-    p.add_argument("--n-transient", type=int, default=300, help="revolutions from rest")
-    p.add_argument("--n-record", type=int, default=16, help="revolutions of the response")
-    p.add_argument("--steps-per-rev", type=int, default=256)
-    p.add_argument("--n-lyapunov", type=int, default=100, help="revolutions for the exponent")
+    _add_solver_options(p, ("n_transient", "n_record", "steps_per_rev", "epsilon"),
+                        defaults=SENSITIVITY_DEFAULTS)  # fmt: skip
+    p.add_argument("--n-lyapunov", type=int, default=N_LYAPUNOV,
+                   help="revolutions for the exponent")  # fmt: skip
     p.set_defaults(func=_cmd_sensitivity)
 
     p = sub.add_parser("calibrate", help="fit Eq. (18) to a force-displacement curve")

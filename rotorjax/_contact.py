@@ -11,6 +11,7 @@ from typing import Literal
 import equinox as eqx
 import jax
 import jax.numpy as jnp
+import numpy as np
 from jaxtyping import Array, ArrayLike, Float
 
 #: χ, the "minor penetration" fraction of Eq. (20).
@@ -375,7 +376,8 @@ class SmoothContact(AbstractContact):
     )
 
     def __check_init__(self):
-        if not isinstance(self.epsilon, jax.core.Tracer) and not bool(jnp.all(self.epsilon > 0)):
+        epsilon = self.epsilon
+        if not isinstance(epsilon, jax.core.Tracer) and not np.all(np.asarray(epsilon) > 0):
             raise ValueError(
                 f"SmoothContact.epsilon = {self.epsilon} is not allowed: must be > 0 (m)"
             )

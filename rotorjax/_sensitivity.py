@@ -38,6 +38,10 @@ RESPONSES = ("mean_amplitude", "max_penetration", "max_normal_force")
 #: Methods of `sensitivity`; `"auto"` picks `periodic` when the simulated response is periodic.
 METHODS = ("auto", "periodic", "trajectory")
 
+#: The solver settings where `sensitivity` has its own defaults (the rest are
+#: `SolverConfig`'s): the response is taken over 16 revolutions, by fixed RK4 steps.
+SENSITIVITY_DEFAULTS = {"n_record": 16, "steps_per_rev": SOLVER_DEFAULTS["samples_per_rev"]}
+
 #: Default widths of the smooth maxima (log-sum-exp): penetration in m, normal force in N.
 SMOOTH_MAX_WIDTH = {"max_penetration": 1e-8, "max_normal_force": 1e-3}
 
@@ -279,8 +283,8 @@ def sensitivity(
     y0: Float[ArrayLike, "8"] | None = None,
     period: int | None = None,
     n_transient: int = SOLVER_DEFAULTS["n_transient"],
-    n_record: int = 16,
-    steps_per_rev: int = SOLVER_DEFAULTS["samples_per_rev"],
+    n_record: int = SENSITIVITY_DEFAULTS["n_record"],
+    steps_per_rev: int = SENSITIVITY_DEFAULTS["steps_per_rev"],
     epsilon: float = SOLVER_DEFAULTS["epsilon"],
     width: float | None = None,
     n_lyapunov: int = 100,
@@ -393,8 +397,8 @@ def sensitivity_map(
     y0: Float[ArrayLike, "8"] | None = None,
     period: int = 1,
     n_transient: int = SOLVER_DEFAULTS["n_transient"],
-    n_record: int = 16,
-    steps_per_rev: int = SOLVER_DEFAULTS["samples_per_rev"],
+    n_record: int = SENSITIVITY_DEFAULTS["n_record"],
+    steps_per_rev: int = SENSITIVITY_DEFAULTS["steps_per_rev"],
     epsilon: float = SOLVER_DEFAULTS["epsilon"],
     width: float | None = None,
     rtol: float = 1e-12,

@@ -1,6 +1,12 @@
-"""Shared assertions for the test suite."""
+"""Shared assertions and the catalogue of model points and solver paths of the test suite."""
 
+import dataclasses
+import logging
+
+import jax
 import numpy as np
+
+import rotorjax as rj
 
 
 def assert_significant(actual, desired, digits=6):
@@ -8,3 +14,84 @@ def assert_significant(actual, desired, digits=6):
     actual, desired = np.asarray(actual, dtype=float), np.asarray(desired, dtype=float)
     unit = 10.0 ** (np.floor(np.log10(np.abs(desired))) - (digits - 1))
     np.testing.assert_array_less(np.abs(actual - desired), 0.55 * unit)
+
+
+# --- model points ---------------------------------------------------------------------------
+
+
+@dataclasses.dataclass(frozen=True)
+class ModelPoint:
+    """A point of the Table 1 model and what it does from rest (REPRODUCTION.md)."""
+
+    beta: float
+    omega: float  # rad/s
+    regime: str
+
+    @property
+    def params(self) -> rj.RotorParams:
+        return rj.RotorParams(beta=self.beta)
+
+
+#: The regimes of the Table 1 model, each at one point, from rest.
+NO_RUB = ModelPoint(0.0, 100.0, "period-1 without contact, far below the first rub")
+PARTIAL_RUB = ModelPoint(0.5, 110.0, "quasi-periodic partial rub just above the first rub")
+FULL_ANNULAR_RUB = ModelPoint(0.0, 500.0, "period-1 full annular rub, p ≈ 75 µm")
+DRY_WHIP = ModelPoint(0.0, 200.0, "backward dry whip, ~30 mm orbit, full-spectrum peak at −3.19ω")
+POINTS = {"no_rub": NO_RUB, "partial_rub": PARTIAL_RUB, "full_annular_rub": FULL_ANNULAR_RUB,
+          "dry_whip": DRY_WHIP}  # fmt: skip
+
+# --- solver paths ---------------------------------------------------------------------------
+
+#: One setting per solver path (scheme), small enough for the test suite.
+SOLVER_PATHS = {
+    "smooth_rk4": dict(contact="smooth", samples_per_rev=4, steps_per_rev=128),
+    "smooth_adaptive": dict(contact="smooth", adaptive=True, samples_per_rev=16, max_steps=100000),
+    "exact_events": dict(contact="exact", samples_per_rev=16),
+    "exact_located": dict(contact="exact", adaptive=False, samples_per_rev=4, steps_per_rev=128),
+    "paper": dict(contact="paper", samples_per_rev=4, steps_per_rev=128),
+    "smooth_then_exact_events": dict(contact="smooth_then_exact", samples_per_rev=32),
+    "smooth_then_exact_located": dict(
+        contact="smooth_then_exact", adaptive=False, samples_per_rev=4, steps_per_rev=128
+    ),
+}
+#: The scheme each solver path runs (`rotorjax._solver.scheme_for`).
+SCHEMES = {
+    "smooth_rk4": "FixedRK4",
+    "smooth_adaptive": "AdaptiveSmooth",
+    "exact_events": "EventExact",
+    "exact_located": "LocatedExact",
+    "paper": "PaperRK4",
+    "smooth_then_exact_events": "TransientThenRecord",
+    "smooth_then_exact_located": "TransientThenRecord",
+}
+
+# --- compiles -------------------------------------------------------------------------------
+
+
+class CompileLog:
+    """The names of the functions XLA compiles while the context is open (jax.log_compiles).
+
+    The persistent compilation cache does not hide a compile from this log: JAX logs
+    "Compiling <name>" before it looks in the cache.
+    """
+
+    def __init__(self, caplog):
+        self._caplog = caplog
+
+    def __enter__(self):
+        self._caplog.clear()
+        self._log = jax.log_compiles(True)
+        self._log.__enter__()
+        self._level = self._caplog.at_level(logging.WARNING)
+        self._level.__enter__()
+        return self
+
+    def __exit__(self, *exc):
+        self._level.__exit__(*exc)
+        self._log.__exit__(*exc)
+        self.names = [
+            r.getMessage().split()[1]
+            for r in self._caplog.records
+            if r.getMessage().startswith("Compiling ")
+        ]
+        return False

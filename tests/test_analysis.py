@@ -4,21 +4,17 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
+from helpers import POINTS
 
 import rotorjax as rj
-from rotorjax._analysis import CHAOTIC, QUASI_PERIODIC
-
-MODEL_POINTS = {  # documented model points (REPRODUCTION.md), Table 1 defaults, from rest
-    "no_rub": (0.0, 100.0),
-    "partial_rub": (0.0, 140.0),
-    "full_annular_rub": (0.0, 500.0),
-}
+from rotorjax._analysis import smooth_revolution_map
+from rotorjax._classify import CHAOTIC, QUASI_PERIODIC, motion_code, motion_name, rub_form_code
 
 
 @pytest.fixture(scope="module")
 def model_points():
-    betas = jnp.array([b for b, _ in MODEL_POINTS.values()])
-    omegas = jnp.array([w for _, w in MODEL_POINTS.values()])
+    betas = jnp.array([p.beta for p in POINTS.values()])
+    omegas = jnp.array([p.omega for p in POINTS.values()])
 
     def run(beta, omega):
         params = rj.with_field(rj.RotorParams(), "beta", beta)
@@ -27,14 +23,22 @@ def model_points():
         return sol, lam
 
     sol, lam = jax.jit(jax.vmap(run))(betas, omegas)
-    return dict(zip(MODEL_POINTS, range(3), strict=True)), sol, lam
+    return dict(zip(POINTS, range(len(POINTS)), strict=True)), sol, lam
 
 
 def test_each_rub_form_occurs_on_its_documented_point(model_points):
     index, sol, _ = model_points
     forms = rj.rub_form(sol)
-    for name, i in index.items():
-        assert forms[i] == name
+    for name in ("no_rub", "partial_rub", "full_annular_rub"):
+        assert forms[index[name]] == name
+
+
+def test_dry_whip_point_is_a_large_backward_full_annular_whirl(model_points):
+    index, sol, _ = model_points
+    one = jax.tree_util.tree_map(lambda x: x[index["dry_whip"]], sol)
+    assert rj.rub_form(one) == "full_annular_rub"
+    assert rj.whirl_direction(*rj.disc_spectrum(one)) == "backward"
+    assert float(jnp.mean(jnp.hypot(one.ys[:, 0], one.ys[:, 1]))) > 0.02  # m: ~30 mm
 
 
 def test_no_rub_far_from_resonance_is_period_one_with_negative_exponent(model_points):
@@ -42,7 +46,7 @@ def test_no_rub_far_from_resonance_is_period_one_with_negative_exponent(model_po
     i = index["no_rub"]
     period = rj.stroboscopic_period(sol.poincare[i])
     threshold = rj.chaos_threshold(100.0, 100)
-    assert rj.motion_name(rj.motion_code(period, lam[i], threshold)) == "period-1"
+    assert motion_name(motion_code(period, lam[i], threshold)) == "period-1"
     assert lam[i] < -1.0
 
 
@@ -78,7 +82,7 @@ def test_logistic_map_cases_are_classified(r, motion):
     samples = jax.lax.scan(lambda x, _: (step(x), step(x)), x0, None, length=n)[1][-64:, None]
     lam = rj.map_lyapunov_exponent(step, x0, n, n_discard=100)
     period = rj.stroboscopic_period(samples, atol=1e-9, components=None)
-    assert rj.motion_name(rj.motion_code(period, lam, 5.0 / n)) == motion
+    assert motion_name(motion_code(period, lam, 5.0 / n)) == motion
     if r == 4.0:
         np.testing.assert_allclose(lam, np.log(2.0), atol=0.03)  # textbook: λ = ln 2
     else:
@@ -86,13 +90,13 @@ def test_logistic_map_cases_are_classified(r, motion):
 
 
 def test_motion_code_edges():
-    assert int(rj.motion_code(0, 0.5, 1.0)) == QUASI_PERIODIC
-    assert int(rj.motion_code(0, 1.5, 1.0)) == CHAOTIC
-    assert int(rj.motion_code(3, 1.5, 1.0)) == 2  # periodic wins over a noisy exponent
+    assert int(motion_code(0, 0.5, 1.0)) == QUASI_PERIODIC
+    assert int(motion_code(0, 1.5, 1.0)) == CHAOTIC
+    assert int(motion_code(3, 1.5, 1.0)) == 2  # periodic wins over a noisy exponent
 
 
 def test_rub_form_thresholds_at_the_edges():
-    code = rj.rub_form_code
+    code = rub_form_code
     assert int(code(0.0, 0)) == 0
     assert int(code(1e-12, 2)) == 1
     assert int(code(0.999, 0)) == 2
@@ -140,7 +144,7 @@ def test_shooting_recovers_the_long_simulation_orbit(full_rub_orbit):
 
 def test_multipliers_match_finite_difference_monodromy(full_rub_orbit):
     params, orbit = full_rub_orbit
-    strobe_map = rj._analysis._revolution_map(params, 500.0, SPR, rj.DEFAULT_EPSILON)
+    strobe_map = smooth_revolution_map(params, 500.0, SPR, rj.DEFAULT_EPSILON)
     scale = jnp.array([1e-3] * 4 + [1.0] * 4) * 1e-5
     columns = [
         (strobe_map(orbit.y0 + h) - strobe_map(orbit.y0 - h)) / (2 * h[i])

@@ -21,7 +21,8 @@ def test_simulate_json_has_the_documented_keys(capsys):
     out = run_json(capsys, ["simulate", "--omega", "150", "--json", *FAST])
     assert set(out) == {
         "omega", "beta", "contact_fraction", "max_penetration_m", "max_normal_force_N",
-        "n_contact_changes", "poincare_y1", "status", "rub_form", "motion", "lyapunov",
+        "n_contact_changes", "poincare_y1", "status", "rub_form", "period", "motion",
+        "lyapunov", "lyapunov_scheme",
     }  # fmt: skip
     assert out["status"] == "success" and len(out["poincare_y1"]) == 2
 
@@ -83,10 +84,11 @@ def test_calibrate_recovers_a_synthetic_csv_curve(capsys, tmp_path):
     import numpy as np
 
     import rotorjax as rj
+    from rotorjax import equations as eq
 
     truth = rj.RotorParams(beta=0.5, k_eq_factor=1.2, alpha_factor=0.6)
     delta_r = np.linspace(0.0, 0.016, 9)
-    force = np.asarray(rj.restoring_force(delta_r, truth.k_eq, truth.alpha))
+    force = np.asarray(eq.restoring_force(delta_r, truth.k_eq, truth.alpha))
     path = tmp_path / "curve.csv"
     rows = "\n".join(f"{d:.17g},{f:.17g}" for d, f in zip(delta_r, force, strict=True))
     path.write_text("displacement_m,force_N\n" + rows + "\n")
@@ -109,3 +111,25 @@ def test_calibrate_reports_a_malformed_csv(capsys, tmp_path):
     path.write_text("displacement_m,force_N\n0.001,10\n0.002,abc\n0.003,30\n")
     assert main(["calibrate", "--curve", str(path)]) == 2
     assert "line 3" in capsys.readouterr().err
+
+
+def test_simulate_and_bifurcation_classify_a_point_the_same_way(capsys, tmp_path):
+    import xarray as xr
+
+    # 600 rad/s without rub: still settling onto period 1 after 300 revolutions, so only
+    # the settling test (which the old simulate command skipped) makes it period-1.
+    settings = ["--n-transient", "300", "--n-record", "64", "--samples-per-rev", "128",
+                "--n-lyapunov", "20"]  # fmt: skip
+    point = run_json(capsys, ["simulate", "--omega", "600", "--json", *settings])
+    argv = ["bifurcation", "--omega-min", "600", "--omega-max", "600", "--n", "1", "--json"]
+    summary = run_json(capsys, [*argv, *settings, "--out", str(tmp_path)])
+    ds = xr.open_dataset(summary["dataset"], engine="h5netcdf").isel(omega=0, ic=0)
+    assert point["motion"] == "period-1" == rj_class(ds, "motion")
+    assert point["rub_form"] == rj_class(ds, "rub_form") == "no_rub"
+    assert point["period"] == int(ds.period) == 0
+    assert point["lyapunov"] == pytest.approx(float(ds.lyapunov), rel=1e-12)  # batch rounding
+    assert point["lyapunov_scheme"] == ds.attrs["lyapunov_scheme"] == "FixedRK4"
+
+
+def rj_class(ds, name):
+    return ds[name].attrs["flag_meanings"].split()[int(ds[name])]

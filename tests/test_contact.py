@@ -7,6 +7,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import rotorjax as rj
+from rotorjax import equations as eq
 from rotorjax._contact import _smooth_ramp, _smooth_step
 
 K_C = 3e6
@@ -23,25 +24,25 @@ def k_h_at(E):
 @pytest.mark.parametrize("E", list(E_CASES))
 @pytest.mark.parametrize("method", ["robust", "closed_form"])
 def test_normal_force_matches_spec_table(E, method):
-    force = rj.normal_force(PENETRATIONS, k_h_at(E), K_C, coating_share_method=method)
+    force = eq.normal_force(PENETRATIONS, k_h_at(E), K_C, coating_share_method=method)
     assert_significant(force, E_CASES[E])
 
 
 def test_stage_coefficients_match_spec():
-    assert_significant(rj.low_rub_coefficient(), 0.987352)
-    assert_significant(rj.rub_coefficient(), 0.204589)
+    assert_significant(eq.low_rub_coefficient(), 0.987352)
+    assert_significant(eq.rub_coefficient(), 0.204589)
 
 
 @pytest.fixture(scope="module")
 def stages():
     k_h = k_h_at(10e9)
-    p1, p2 = rj.stage_thresholds(k_h, K_C)
+    p1, p2 = eq.stage_thresholds(k_h, K_C)
     return k_h, float(p1), float(p2)
 
 
 def test_force_on_each_side_of_p1_and_p2_equals_stage_formulas(stages):
     k_h, p1, p2 = stages
-    c_low, c_mid = rj.low_rub_coefficient(), rj.rub_coefficient()
+    c_low, c_mid = eq.low_rub_coefficient(), eq.rub_coefficient()
 
     def high(p):  # series springs, δ_h by an independent root (numpy) of the cubic
         s = max(np.roots([k_h / K_C, 1.0, 0.0, -p]).real, key=lambda r: r if r > 0 else -1)
@@ -49,7 +50,7 @@ def test_force_on_each_side_of_p1_and_p2_equals_stage_formulas(stages):
 
     below1, above1 = np.nextafter(p1, 0), p1
     below2, above2 = np.nextafter(p2, 0), p2
-    f = lambda p: float(rj.normal_force(p, k_h, K_C))  # noqa: E731
+    f = lambda p: float(eq.normal_force(p, k_h, K_C))  # noqa: E731
     np.testing.assert_allclose(f(below1), c_low * k_h * below1**1.5, rtol=1e-13)
     np.testing.assert_allclose(f(above1), c_mid * K_C * above1, rtol=1e-13)
     np.testing.assert_allclose(f(below2), c_mid * K_C * below2, rtol=1e-13)
@@ -64,17 +65,17 @@ def test_closed_form_and_robust_coating_share_agree(stages):
     _, _, p2 = stages
     for E in E_CASES:
         k_h = k_h_at(E)
-        _, p2 = rj.stage_thresholds(k_h, K_C)
+        _, p2 = eq.stage_thresholds(k_h, K_C)
         p = jnp.geomspace(p2, 0.05, 2001)
-        robust = rj.coating_share(p, k_h, K_C)
-        closed = rj.coating_share_closed_form(p, k_h, K_C)
+        robust = eq.coating_share(p, k_h, K_C)
+        closed = eq.coating_share_closed_form(p, k_h, K_C)
         np.testing.assert_allclose(robust, closed, rtol=1e-12)
 
 
 def test_robust_coating_share_solves_the_series_spring_balance():
     k_h = k_h_at(210e9)
     p = jnp.geomspace(1e-18, 0.05, 500)
-    d_h = rj.coating_share(p, k_h, K_C)
+    d_h = eq.coating_share(p, k_h, K_C)
     # k_h δ_h^{3/2} = k_c δ_c with δ_c = p − δ_h.
     np.testing.assert_allclose(k_h * d_h**1.5, K_C * (p - d_h), rtol=1e-11, atol=1e-30)
 
@@ -88,7 +89,7 @@ def test_coating_share_derivative_matches_finite_difference(p):
         def f(v, argnum=argnum, args=args):
             a = list(args)
             a[argnum] = v
-            return rj.coating_share(*a)
+            return eq.coating_share(*a)
 
         h = 1e-5 * x
         fd = (f(x + h) - f(x - h)) / (2 * h)
@@ -104,9 +105,9 @@ def _fd_check(fun, x, rel_step, rtol):
 @pytest.mark.parametrize("p", [1e-15, 1e-13, 1e-9, 2e-5, 1e-3])
 def test_exact_force_gradients_match_finite_differences(p, stages):
     k_h, _, _ = stages
-    _fd_check(lambda x: rj.normal_force(x, k_h, K_C), p, 1e-6, 1e-7)
-    _fd_check(lambda x: rj.normal_force(p, x, K_C), k_h, 1e-6, 1e-7)
-    _fd_check(lambda x: rj.normal_force(p, k_h, x), K_C, 1e-6, 1e-7)
+    _fd_check(lambda x: eq.normal_force(x, k_h, K_C), p, 1e-6, 1e-7)
+    _fd_check(lambda x: eq.normal_force(p, x, K_C), k_h, 1e-6, 1e-7)
+    _fd_check(lambda x: eq.normal_force(p, k_h, x), K_C, 1e-6, 1e-7)
 
 
 EPS = 1e-6
@@ -115,7 +116,7 @@ EPS = 1e-6
 @pytest.mark.parametrize("p", [-0.9 * EPS, -0.5 * EPS, 0.0, 0.3 * EPS, 0.99 * EPS, 5 * EPS, 1e-3])
 def test_smooth_force_gradients_match_finite_differences_near_contact(p, stages):
     k_h, _, _ = stages
-    force = lambda x, kh=k_h, kc=K_C: rj.normal_force(x, kh, kc, epsilon=EPS)  # noqa: E731
+    force = lambda x, kh=k_h, kc=K_C: eq.normal_force(x, kh, kc, epsilon=EPS)  # noqa: E731
     h = 1e-5 * EPS
     fd = (force(p + h) - force(p - h)) / (2 * h)
     np.testing.assert_allclose(jax.grad(force)(p), fd, rtol=1e-6)
@@ -127,15 +128,15 @@ def test_gradients_are_finite_everywhere(stages):
     k_h, p1, p2 = stages
     ps = jnp.array([-1.0, -1e-9, 0.0, p1, p2, 1e-3])
     for eps in (None, EPS):
-        g = jax.vmap(jax.grad(lambda x, e=eps: rj.normal_force(x, k_h, K_C, epsilon=e)))(ps)
+        g = jax.vmap(jax.grad(lambda x, e=eps: eq.normal_force(x, k_h, K_C, epsilon=e)))(ps)
         assert np.all(np.isfinite(g)), eps
 
 
 def _errors(k_h, epsilons, p):
-    exact = rj.normal_force(p, k_h, K_C)
+    exact = eq.normal_force(p, k_h, K_C)
     sup, l1 = [], []
     for eps in epsilons:
-        err = jnp.abs(rj.normal_force(p, k_h, K_C, epsilon=eps) - exact)
+        err = jnp.abs(eq.normal_force(p, k_h, K_C, epsilon=eps) - exact)
         sup.append(float(err.max()))
         l1.append(float(err.sum() * (p[1] - p[0])))
     rate = lambda e: np.polyfit(np.log(epsilons), np.log(e), 1)[0]  # noqa: E731
@@ -167,7 +168,7 @@ def test_smooth_force_equals_exact_away_from_boundaries(stages):
     eps = p1 / 100
     p = jnp.array([-2 * eps, 2 * eps, 0.5 * p1, 0.5 * (p1 + p2), 2 * p2, 1e-6, 1e-3])
     np.testing.assert_allclose(
-        rj.normal_force(p, k_h, K_C, epsilon=eps), rj.normal_force(p, k_h, K_C), rtol=1e-14
+        eq.normal_force(p, k_h, K_C, epsilon=eps), eq.normal_force(p, k_h, K_C), rtol=1e-14
     )
 
 
@@ -186,8 +187,8 @@ penetrations = st.floats(-1e-2, 1e-2)
 @given(p=penetrations, dp=st.floats(0, 1e-3), E=coating_moduli, eps=widths)
 def test_smooth_force_nonnegative_and_nondecreasing(p, dp, E, eps):
     k_h = k_h_at(E)
-    f1 = float(rj.normal_force(p, k_h, K_C, epsilon=eps))
-    f2 = float(rj.normal_force(p + dp, k_h, K_C, epsilon=eps))
+    f1 = float(eq.normal_force(p, k_h, K_C, epsilon=eps))
+    f2 = float(eq.normal_force(p + dp, k_h, K_C, epsilon=eps))
     assert f1 >= 0
     assert f2 >= f1 * (1 - 1e-13)
 
@@ -195,7 +196,7 @@ def test_smooth_force_nonnegative_and_nondecreasing(p, dp, E, eps):
 @settings(max_examples=200, deadline=None)
 @given(depth=st.floats(1.0, 1e6), E=coating_moduli, eps=widths)
 def test_smooth_force_zero_well_below_contact(depth, E, eps):
-    assert float(rj.normal_force(-depth * eps, k_h_at(E), K_C, epsilon=eps)) == 0.0
+    assert float(eq.normal_force(-depth * eps, k_h_at(E), K_C, epsilon=eps)) == 0.0
 
 
 @settings(max_examples=200, deadline=None)
@@ -203,14 +204,14 @@ def test_smooth_force_zero_well_below_contact(depth, E, eps):
 def test_smooth_force_never_exceeds_exact_force_at_p_plus_eps(p, E, eps):
     # The smoothing only spreads force over [p − ε, p + ε]: exact(p − ε) ≤ smooth(p) ≤ exact(p + ε).
     k_h = k_h_at(E)
-    smooth = float(rj.normal_force(p, k_h, K_C, epsilon=eps))
-    assert smooth <= float(rj.normal_force(p + 2 * eps, k_h, K_C)) * (1 + 1e-12)
-    assert smooth >= float(rj.normal_force(p - 2 * eps, k_h, K_C)) * (1 - 1e-12)
+    smooth = float(eq.normal_force(p, k_h, K_C, epsilon=eps))
+    assert smooth <= float(eq.normal_force(p + 2 * eps, k_h, K_C)) * (1 + 1e-12)
+    assert smooth >= float(eq.normal_force(p - 2 * eps, k_h, K_C)) * (1 - 1e-12)
 
 
 def test_contact_components_on_disc_and_casing_sum_to_zero_and_split_normal_friction():
     dz, dy, normal, mu = 0.0021, -0.0015, 150.0, 0.1
-    f_z, f_y = rj.contact_force_components(dz, dy, normal, rj.friction_force(normal, mu))
+    f_z, f_y = eq.contact_force_components(dz, dy, normal, eq.friction_force(normal, mu))
     casing = -np.array([f_z, f_y])
     np.testing.assert_allclose(np.array([f_z, f_y]) + casing, 0.0, atol=0)
     n = np.array([dz, dy]) / np.hypot(dz, dy)
@@ -221,7 +222,7 @@ def test_contact_components_on_disc_and_casing_sum_to_zero_and_split_normal_fric
 
 def test_contact_components_safe_at_zero_distance():
     def total(x):
-        f_z, f_y = rj.contact_force_components(x[0], x[1], x[2], 0.1 * x[2])
+        f_z, f_y = eq.contact_force_components(x[0], x[1], x[2], 0.1 * x[2])
         return f_z + f_y
 
     x = jnp.zeros(3)
@@ -242,7 +243,7 @@ def test_smooth_contact_validates_epsilon():
     mu=st.floats(0, 1),
 )  # fmt: skip
 def test_coulomb_components_equal_general_components_with_tangential_mu_normal(dz, dy, normal, mu):
-    expected = rj.contact_force_components(dz, dy, normal, mu * normal)
+    expected = eq.contact_force_components(dz, dy, normal, mu * normal)
     got = rj._contact.coulomb_force_components(dz, dy, normal, mu)
     # Each component is a difference of terms of size F_N, rounded in a different order.
     np.testing.assert_allclose(got, expected, rtol=1e-14, atol=4e-16 * normal)

@@ -1,8 +1,10 @@
-"""Sensitivities: implicit (periodic) derivatives against finite differences and backprop."""
+"""Sensitivities: implicit (periodic) derivatives against finite differences and forward-mode
+derivatives through the solve."""
 
 import jax.numpy as jnp
 import numpy as np
 import pytest
+from helpers import CompileLog
 
 import rotorjax as rj
 from rotorjax._sensitivity import ChaoticResponseWarning, _Options, _periodic_jit
@@ -56,7 +58,7 @@ def test_periodic_sensitivity_matches_central_differences(orbit_seed, beta, omeg
 
 
 def test_periodic_and_trajectory_sensitivities_agree(orbit_seed):
-    # Backprop through 300 revolutions from a fixed state: the tangent dy_n/dθ reaches
+    # Forward mode through 300 revolutions from a fixed state: the tangent dy_n/dθ reaches
     # dy*/dθ as ρ^n (ρ = 0.92, so ~1e-11), and the responses are the same functional.
     params = rj.RotorParams()
     periodic = rj.sensitivity(params, 500.0, response=RESPONSE, method="periodic",
@@ -127,3 +129,14 @@ def test_cli_sensitivity_json_from_rest(capsys):
     # d ln F_N / d ln k_s at this full annular rub, as in the finite-difference test above.
     assert out["dlog_k_s"] == pytest.approx(0.22028, rel=1e-3)
     assert 0 < out["dlog_E_coating"] < out["dlog_k_s"]
+
+
+def test_sensitivity_does_not_recompile_for_a_new_speed_or_tolerance(orbit_seed, caplog):
+    params = rj.RotorParams()
+    kwargs = dict(response=RESPONSE, wrt=WRT, method="periodic", y0=orbit_seed, **SETTINGS)
+    rj.sensitivity(params, 500.0, **kwargs)
+    omega_array = jnp.asarray(499.0, dtype=float)
+    with CompileLog(caplog) as log:
+        rj.sensitivity(params, 501.0, rtol=2e-12, **kwargs)
+        rj.sensitivity(params, omega_array, **kwargs)
+    assert log.names == []

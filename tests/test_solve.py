@@ -1,17 +1,17 @@
 """The simulation engine: accuracy against analytic and reference solutions, modes, vmap, grad."""
 
-import logging
-
-import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
+from helpers import FULL_ANNULAR_RUB, PARTIAL_RUB
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import rotorjax as rj
-from rotorjax._solve import _hermite_crossing, _small_angle_cos_sin
+from rotorjax._simulate import min_steps_per_rev
+from rotorjax._solver import hermite_crossing as _hermite_crossing
+from rotorjax._solver import small_angle_cos_sin as _small_angle_cos_sin
 from rotorjax._vector_field import Coefficients, coefficient_field
 
 # --- no-rub linear response ------------------------------------------------------------------
@@ -37,8 +37,6 @@ def test_no_rub_linear_response_matches_analytic_amplitude(adaptive):
 
 
 # --- contact onset: exact events against a fine reference -------------------------------------
-
-PARTIAL_RUB = dict(beta=0.5, omega=110.0)  # partial rub, quasi-periodic (see REPRODUCTION.md)
 
 
 def reference_first_onset(params, omega, steps_per_rev=8192, n_rev=2):
@@ -74,8 +72,8 @@ def reference_first_onset(params, omega, steps_per_rev=8192, n_rev=2):
 
 @pytest.fixture(scope="module")
 def onset_times():
-    params = rj.RotorParams(beta=PARTIAL_RUB["beta"])
-    omega = PARTIAL_RUB["omega"]
+    params = PARTIAL_RUB.params
+    omega = PARTIAL_RUB.omega
     ref = reference_first_onset(params, omega)
     out = {"reference": ref}
     for mode in ("exact", "paper"):
@@ -87,9 +85,9 @@ def onset_times():
 
 
 def test_reference_onset_is_converged():
-    params = rj.RotorParams(beta=PARTIAL_RUB["beta"])
-    a = reference_first_onset(params, PARTIAL_RUB["omega"], steps_per_rev=8192)
-    b = reference_first_onset(params, PARTIAL_RUB["omega"], steps_per_rev=4096)
+    params = PARTIAL_RUB.params
+    a = reference_first_onset(params, PARTIAL_RUB.omega, steps_per_rev=8192)
+    b = reference_first_onset(params, PARTIAL_RUB.omega, steps_per_rev=4096)
     assert abs(a - b) < 1e-12
 
 
@@ -116,16 +114,16 @@ def test_paper_scheme_onset_error_is_reported_and_larger_than_events(onset_times
 
 def test_smooth_converges_to_exact_through_repeated_rub_at_rate_two():
     """Four revolutions from rest at a partial-rub point: 7 onsets and losses."""
-    params = rj.RotorParams(beta=PARTIAL_RUB["beta"])
+    params = PARTIAL_RUB.params
     kwargs = dict(n_transient=0, n_record=4, samples_per_rev=64)
     exact = rj.simulate(
-        params, PARTIAL_RUB["omega"], contact="exact", rtol=1e-12, atol=1e-15, **kwargs
+        params, PARTIAL_RUB.omega, contact="exact", rtol=1e-12, atol=1e-15, **kwargs
     )
     assert int(exact.n_contact_changes) >= 6
     epsilons = jnp.array([4e-5, 2e-5, 1e-5, 5e-6])
     smooth = jax.vmap(
         lambda eps: rj.simulate(
-            params, PARTIAL_RUB["omega"], epsilon=eps, steps_per_rev=4096, **kwargs
+            params, PARTIAL_RUB.omega, epsilon=eps, steps_per_rev=4096, **kwargs
         )
     )(epsilons)
     errors = np.max(np.abs(smooth.ys[:, -1, :4] - exact.ys[-1, :4]), axis=-1)
@@ -144,7 +142,7 @@ def located_runs():
     """Four revolutions from rest at the partial-rub point (7 onsets and losses): located
     fixed steps, plain RK4 of the exact law (the paper scheme with γ = 1 m never corrects)
     and a tight event-located adaptive reference."""
-    params, omega = rj.RotorParams(beta=PARTIAL_RUB["beta"]), PARTIAL_RUB["omega"]
+    params, omega = PARTIAL_RUB.params, PARTIAL_RUB.omega
     kwargs = dict(n_transient=0, n_record=4, samples_per_rev=64)
     reference = rj.simulate(
         params, omega, contact="exact", adaptive=True, rtol=1e-12, atol=1e-15, **kwargs
@@ -199,13 +197,10 @@ def test_hermite_crossing_recovers_the_root_of_a_cubic(root, curvature, scale):
     np.testing.assert_allclose(float(theta), root, atol=1e-12)
 
 
-FULL_RUB = dict(beta=0.0, omega=500.0)  # period-1 full annular rub, p ≈ 75 µm
-
-
 @pytest.fixture(scope="module")
 def full_rub_exact():
-    params = rj.RotorParams(beta=FULL_RUB["beta"])
-    return rj.simulate(params, FULL_RUB["omega"], contact="exact", n_transient=300, n_record=2,
+    params = FULL_ANNULAR_RUB.params
+    return rj.simulate(params, FULL_ANNULAR_RUB.omega, contact="exact", n_transient=300, n_record=2,
                        samples_per_rev=128)  # fmt: skip
 
 
@@ -217,9 +212,9 @@ def test_full_annular_rub_point_is_converged_period_one(full_rub_exact):
 
 
 def test_smooth_default_epsilon_matches_exact_at_converged_full_rub(full_rub_exact):
-    params = rj.RotorParams(beta=FULL_RUB["beta"])
+    params = FULL_ANNULAR_RUB.params
     smooth = rj.simulate(
-        params, FULL_RUB["omega"], n_transient=300, n_record=2, samples_per_rev=256
+        params, FULL_ANNULAR_RUB.omega, n_transient=300, n_record=2, samples_per_rev=256
     )
     # Here p ≫ ε, so the laws coincide and the RK4 error (∝ dt⁴) is all that is left.
     np.testing.assert_allclose(smooth.poincare[-1, :4], full_rub_exact.poincare[-1, :4], atol=3e-11)
@@ -244,7 +239,9 @@ def test_first_rub_speed_from_rest(beta, omegas, expected):
 
 def _mean_radial_amplitude(E_coating, k_s):
     params = rj.with_field(rj.with_coating_modulus(rj.RotorParams(), E_coating), "k_s", k_s)
-    sol = rj.simulate(params, FULL_RUB["omega"], n_transient=300, n_record=2, samples_per_rev=128)
+    sol = rj.simulate(
+        params, FULL_ANNULAR_RUB.omega, n_transient=300, n_record=2, samples_per_rev=128
+    )
     return jnp.mean(jnp.hypot(sol.ys[:, 0], sol.ys[:, 1]))
 
 
@@ -308,30 +305,6 @@ def test_exact_mode_reports_max_steps_per_point():
     assert list(sol.status_name) == ["max_steps_reached"] * 2
 
 
-# --- recompilation -------------------------------------------------------------------------
-
-
-def test_changing_values_does_not_retrace():
-    @eqx.filter_jit
-    @eqx.debug.assert_max_traces(max_traces=1)
-    def run(params, omega, epsilon):
-        return rj.simulate(params, omega, epsilon=epsilon, **SMALL).poincare
-
-    base, value = rj.RotorParams(), jnp.asarray
-    run(base, value(120.0), value(1e-6))
-    run(base, value(130.0), value(1e-6))
-    run(base.replace(k_s=2e6, beta=0.3), value(130.0), value(2e-6))
-    run(rj.with_coating_modulus(base, 1e9), value(131.0), value(1e-7))
-
-
-def test_public_simulate_does_not_recompile_for_new_values(caplog):
-    rj.simulate(rj.RotorParams(), 120.0, **SMALL)
-    with jax.log_compiles(True), caplog.at_level(logging.WARNING):
-        rj.simulate(rj.RotorParams(k_s=3e6, beta=0.2), 125.0, epsilon=2e-6, **SMALL)
-    compiled = [r.getMessage() for r in caplog.records if "_simulate" in r.getMessage()]
-    assert compiled == []
-
-
 # --- input checking ------------------------------------------------------------------------
 
 
@@ -365,7 +338,7 @@ def test_grid_rejects_bad_axes_before_compute():
 def test_too_few_rk4_steps_for_a_stiff_support_is_refused_before_compute():
     params = rj.RotorParams(beta=0.5, k_s=200e6)
     # √(203e6/11.67) = 4171 rad/s; 2π · 4171 / (2.5 · 100) = 104.8.
-    assert rj._solve.min_steps_per_rev(params, 100.0) == 105
+    assert min_steps_per_rev(params, 100.0) == 105
     with pytest.raises(ValueError, match=r"steps_per_rev = 64 is too few .* must be >= 105"):
         rj.simulate(params, 100.0, samples_per_rev=64)
 

@@ -12,13 +12,18 @@ from pathlib import Path
 import jax
 import numpy as np
 import pytest
+from helpers import SOLVER_PATHS
+
+import rotorjax as rj
 
 sys.path.insert(0, str(Path(__file__).parent / "data"))
-from record_solver_paths import N_RECORD, N_TRANSIENT, OMEGA, PATHS, Y0  # noqa: E402
+from record_solver_paths import N_RECORD, N_TRANSIENT, OMEGA, Y0
 
-import rotorjax as rj  # noqa: E402
+PATHS = SOLVER_PATHS
 
-GOLDEN = json.loads((Path(__file__).parent / "data" / "solver_paths_before_refactor.json").read_text())
+GOLDEN = json.loads(
+    (Path(__file__).parent / "data" / "solver_paths_before_refactor.json").read_text()
+)
 SAME_JAX = GOLDEN["jax"] == jax.__version__
 
 

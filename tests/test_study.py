@@ -16,9 +16,9 @@ import zarr
 
 import rotorjax as rj
 from rotorjax._cli import main
-from rotorjax._runner import run_study
+from rotorjax._runner import run_grid_study
 from rotorjax._store import open_grid
-from rotorjax._study import Study, load_study
+from rotorjax._study import GridStudy, load_grid_study
 
 ROOT = Path(__file__).parent.parent
 TINY = ROOT / "studies" / "grids" / "tiny.toml"
@@ -58,7 +58,7 @@ def snapshot(folder: Path) -> dict:
 def tiny_run(tmp_path_factory):
     """The tiny study run in this process, on one device, uninterrupted."""
     store = tmp_path_factory.mktemp("tiny") / "tiny.zarr"
-    summary = run_study(load_study(TINY), store, progress=False)
+    summary = run_grid_study(load_grid_study(TINY), store, progress=False)
     return store, summary
 
 
@@ -85,7 +85,7 @@ def test_range_forms_expand_like_numpy():
     [solver]
     steps_per_rev = 256
     """
-    study = Study.from_toml(text)
+    study = GridStudy.from_toml(text)
     assert study.dims == ("omega", "E_coating", "k_s") and study.shape == (5, 4, 2)
     np.testing.assert_array_equal(study.axes["omega"], np.linspace(100.0, 900.0, 5))
     np.testing.assert_array_equal(study.axes["E_coating"], np.geomspace(1e9, 210e9, 4))
@@ -93,14 +93,14 @@ def test_range_forms_expand_like_numpy():
 
 
 def test_digest_ignores_comments_and_follows_settings():
-    commented = Study.from_toml(TINY_TEXT + "\n# a comment\n")
-    changed = Study.from_toml(variant(TINY_TEXT, "n_record = 4", "n_record = 5"))
-    assert commented.digest == load_study(TINY).digest != changed.digest
+    commented = GridStudy.from_toml(TINY_TEXT + "\n# a comment\n")
+    changed = GridStudy.from_toml(variant(TINY_TEXT, "n_record = 4", "n_record = 5"))
+    assert commented.digest == load_grid_study(TINY).digest != changed.digest
 
 
 @pytest.mark.parametrize("path", sorted((ROOT / "studies" / "grids").glob("*.toml")))
 def test_shipped_studies_are_valid(path):
-    study = load_study(path)
+    study = load_grid_study(path)
     assert study.n_points == np.prod([len(v) for v in study.axes.values()]) > 0
 
 

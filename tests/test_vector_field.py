@@ -5,6 +5,7 @@ import numpy as np
 import pytest
 
 import rotorjax as rj
+from rotorjax import equations as eq
 
 OMEGA = 140.0
 # Disc displaced 2.6 mm at 0.5 rad with the casing 0.05 mm the other way: 0.15 mm penetration.
@@ -16,7 +17,7 @@ def reference_field(t, y, p, omega):
     """Eq. (26) transcribed directly from the paper, with NumPy and the exact contact law."""
     z1, y1, z2, y2, vz1, vy1, vz2, vy2 = map(float, y)
     delta = np.hypot(z1 - z2, y1 - y2)
-    fn = float(rj.normal_force(delta - float(p.delta0), p.k_h, p.k_c)) if delta > p.delta0 else 0.0
+    fn = float(eq.normal_force(delta - float(p.delta0), p.k_h, p.k_c)) if delta > p.delta0 else 0.0
     ft = float(p.mu) * fn
     fz = (ft * (y1 - y2) - fn * (z1 - z2)) / delta
     fy = -(fn * (y1 - y2) + ft * (z1 - z2)) / delta
@@ -36,13 +37,13 @@ def reference_field(t, y, p, omega):
 @pytest.mark.parametrize("y", [Y_RUB, Y_RUB.at[:4].multiply(0.5)], ids=["rub", "free"])
 def test_vector_field_matches_direct_transcription(beta, y):
     p = rj.RotorParams(beta=beta)
-    got = rj.vector_field(0.013, y, (p, OMEGA, rj.ExactContact()))
+    got = eq.vector_field(0.013, y, (p, OMEGA, rj.ExactContact()))
     np.testing.assert_allclose(got, reference_field(0.013, y, p, OMEGA), rtol=1e-13, atol=1e-12)
 
 
 def test_internal_contact_forces_cancel_in_total_momentum(params):
-    dy = rj.vector_field(0.0, Y_RUB, (params, OMEGA, rj.SmoothContact()))
-    free = rj.vector_field(0.0, Y_RUB, (params.replace(mu=0.0, k_c=1.0), 0.0, rj.SmoothContact()))
+    dy = eq.vector_field(0.0, Y_RUB, (params, OMEGA, rj.SmoothContact()))
+    free = eq.vector_field(0.0, Y_RUB, (params.replace(mu=0.0, k_c=1.0), 0.0, rj.SmoothContact()))
     assert not np.allclose(dy[4:], free[4:])  # the contact acts...
     # ...but m1 a1 + m2 a2 sees only external forces (shaft, support, unbalance).
     z1, y1, z2, y2, vz1, vy1, vz2, vy2 = Y_RUB
@@ -61,7 +62,7 @@ def test_internal_contact_forces_cancel_in_total_momentum(params):
 
 
 def test_vector_field_is_a_diffrax_term(params):
-    term = diffrax.ODETerm(rj.vector_field)
+    term = diffrax.ODETerm(eq.vector_field)
     sol = diffrax.diffeqsolve(
         term,
         diffrax.Tsit5(),
@@ -77,12 +78,12 @@ def test_vector_field_is_a_diffrax_term(params):
 def test_vector_field_vmaps_over_params_and_differentiates(params):
     k_s = jnp.array([2e6, 20e6, 200e6])
     batch = jax.vmap(lambda k: rj.with_field(params, "k_s", k))(k_s)
-    out = jax.vmap(lambda p: rj.vector_field(0.0, Y_RUB, (p, OMEGA, rj.SmoothContact())))(batch)
+    out = jax.vmap(lambda p: eq.vector_field(0.0, Y_RUB, (p, OMEGA, rj.SmoothContact())))(batch)
     for i, k in enumerate(k_s):
-        single = rj.vector_field(0.0, Y_RUB, (params.replace(k_s=k), OMEGA, rj.SmoothContact()))
+        single = eq.vector_field(0.0, Y_RUB, (params.replace(k_s=k), OMEGA, rj.SmoothContact()))
         np.testing.assert_allclose(out[i], single, rtol=1e-14)
     g = jax.grad(
-        lambda E: rj.vector_field(
+        lambda E: eq.vector_field(
             0.0, Y_RUB, (rj.with_coating_modulus(params, E), OMEGA, rj.SmoothContact())
         )[4]
     )(10e9)
@@ -91,5 +92,5 @@ def test_vector_field_vmaps_over_params_and_differentiates(params):
 
 def test_vector_field_finite_at_coincident_centres(params):
     y = jnp.zeros(8)
-    jac = jax.jacfwd(lambda s: rj.vector_field(0.0, s, (params, OMEGA, rj.SmoothContact())))(y)
+    jac = jax.jacfwd(lambda s: eq.vector_field(0.0, s, (params, OMEGA, rj.SmoothContact())))(y)
     assert np.all(np.isfinite(jac))

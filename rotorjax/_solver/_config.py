@@ -62,8 +62,8 @@ class SolverConfig(eqx.Module):
     - `paper_tolerance`: |p| accepted at a corrected contact step (m), Eq. (28)–(29).
     """
 
-    n_transient: int = _setting(300, "transient revolutions", units="revolutions")
-    n_record: int = _setting(64, "recorded revolutions", units="revolutions")
+    n_transient: int = _setting(300, "transient revolutions")
+    n_record: int = _setting(64, "recorded revolutions")
     samples_per_rev: int = _setting(256, "samples per recorded revolution")
     steps_per_rev: int | None = _setting(None, "fixed RK4 steps per revolution "
                                          "(default: samples per revolution)")  # fmt: skip
@@ -172,5 +172,5 @@ def _check_config(cfg):
         fail("steps_per_rev", cfg.steps, f">= {MIN_LOCATED_STEPS} in fixed-step exact modes")
     for name in ("epsilon", "rtol", "atol", "root_tol", "paper_tolerance"):
         value = getattr(cfg, name)
-        if not isinstance(value, jax.core.Tracer) and not bool(jnp.all(value > 0)):
+        if not isinstance(value, jax.core.Tracer) and not np.all(np.asarray(value) > 0):
             fail(name, float(value), "> 0")

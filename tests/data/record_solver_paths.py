@@ -10,24 +10,16 @@ family (`rotorjax/_solver/`) was introduced:
 
 import json
 import sys
+from pathlib import Path
 
 import jax
 import numpy as np
 
 import rotorjax as rj
 
-#: One short rubbing trajectory per solver path (8 contact changes in every one).
-PATHS = {
-    "smooth_rk4": dict(contact="smooth", samples_per_rev=4, steps_per_rev=128),
-    "smooth_adaptive": dict(contact="smooth", adaptive=True, samples_per_rev=16, max_steps=100000),
-    "exact_events": dict(contact="exact", samples_per_rev=16),
-    "exact_located": dict(contact="exact", adaptive=False, samples_per_rev=4, steps_per_rev=128),
-    "paper": dict(contact="paper", samples_per_rev=4, steps_per_rev=128),
-    "smooth_then_exact_events": dict(contact="smooth_then_exact", samples_per_rev=32),
-    "smooth_then_exact_located": dict(
-        contact="smooth_then_exact", adaptive=False, samples_per_rev=4, steps_per_rev=128
-    ),
-}
+sys.path.insert(0, str(Path(__file__).parent.parent))
+from helpers import SOLVER_PATHS as PATHS
+
 OMEGA, N_TRANSIENT, N_RECORD = 140.0, 6, 3
 Y0 = (2.3e-3, 0.0, 0.0, 0.0, 0.0, 0.3, 0.0, 0.0)
 

@@ -1,0 +1,97 @@
+"""Compiles: every solver path and every public jitted function compiles once, whatever the
+numbers it is given (Python floats or arrays), and works under `jax.vmap`."""
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+from helpers import SCHEMES, SOLVER_PATHS, CompileLog
+
+import rotorjax as rj
+from rotorjax._solver import SolverConfig, scheme_for
+
+#: Short runs from a state near the clearance, so that every path rubs (sizes used nowhere
+#: else in the suite, so that the first call below really compiles).
+SHORT = dict(n_transient=5, n_record=2)
+Y0 = np.array([2.3e-3, 0.0, 0.0, 0.0, 0.0, 0.3, 0.0, 0.0])
+
+
+@pytest.mark.parametrize("path", list(SOLVER_PATHS))
+def test_each_path_runs_the_scheme_it_names(path):
+    scheme = scheme_for(SolverConfig(**SOLVER_PATHS[path]))
+    assert type(scheme).__name__ == SCHEMES[path]
+
+
+@pytest.mark.parametrize("path", list(SOLVER_PATHS))
+def test_simulate_compiles_once_for_new_floats_and_arrays(path, caplog):
+    settings = {**SOLVER_PATHS[path], **SHORT}
+    params = rj.RotorParams()
+    with CompileLog(caplog) as first:
+        rj.simulate(params, 140.0, y0=Y0, **settings)
+    assert "jit(run_simulation)" in first.names  # the log sees a compile when there is one
+    omega_array = jnp.asarray(139.0, dtype=float)
+    with CompileLog(caplog) as later:
+        rj.simulate(params, 141.5, y0=Y0, epsilon=2e-6, rtol=1e-9, **settings)
+        rj.simulate(params.replace(k_s=1e7, beta=0.2), omega_array, y0=Y0, **settings)
+    assert later.names == []
+
+
+@pytest.mark.parametrize("path", list(SOLVER_PATHS))
+def test_simulate_under_vmap_equals_single_runs(path):
+    settings = {**SOLVER_PATHS[path], **SHORT}
+    # Fixed steps agree to rounding. Adaptive steps are chosen from error estimates that
+    # vectorized code rounds differently in the last bits, so a batch and a single run
+    # take different steps and agree to the solve's tolerance (rtol 1e-10), not to rounding.
+    rtol = 1e-9 if rj.SolverConfig(**settings).is_adaptive else 1e-12
+    params = rj.RotorParams()
+    omegas = jnp.array([138.0, 142.0])
+    batch = jax.vmap(lambda w: rj.simulate(params, w, y0=Y0, **settings))(omegas)
+    for i, omega in enumerate(omegas):
+        single = rj.simulate(params, omega, y0=Y0, **settings)
+        np.testing.assert_allclose(batch.poincare[i], single.poincare, rtol=rtol, atol=1e-18)
+        assert int(batch.n_contact_changes[i]) == int(single.n_contact_changes)
+        assert float(single.max_penetration) > 0  # it rubs
+
+
+@pytest.fixture(scope="module")
+def orbit_seed():
+    return rj.simulate(rj.RotorParams(), 100.0, n_transient=50, n_record=1,
+                       samples_per_rev=64).y_final  # fmt: skip
+
+
+@pytest.mark.parametrize("contact", rj.MAP_CONTACTS)
+def test_lyapunov_exponent_compiles_once(contact, orbit_seed, caplog):
+    kwargs = dict(n_rev=3, n_discard=1, steps_per_rev=64, contact=contact)
+    with CompileLog(caplog) as first:
+        rj.lyapunov_exponent(rj.RotorParams(), 100.0, orbit_seed, **kwargs)
+    assert "jit(_lyapunov_exponent)" in first.names
+    omega_array = jnp.asarray(102.0, dtype=float)
+    with CompileLog(caplog) as later:
+        rj.lyapunov_exponent(rj.RotorParams(), 101.0, orbit_seed, epsilon=2e-6, **kwargs)
+        rj.lyapunov_exponent(rj.RotorParams(), omega_array, orbit_seed, **kwargs)
+    assert later.names == []
+
+
+def test_find_periodic_orbit_compiles_once(orbit_seed, caplog):
+    kwargs = dict(steps_per_rev=64, max_steps=3)
+    with CompileLog(caplog) as first:
+        rj.find_periodic_orbit(rj.RotorParams(), 100.0, orbit_seed, **kwargs)
+    assert "jit(_find_periodic_orbit)" in first.names
+    omega_array = jnp.asarray(99.0, dtype=float)
+    with CompileLog(caplog) as later:
+        rj.find_periodic_orbit(rj.RotorParams(), 100.5, orbit_seed, rtol=1e-11, **kwargs)
+        rj.find_periodic_orbit(rj.RotorParams(), omega_array, orbit_seed, epsilon=3e-6,
+                               **kwargs)  # fmt: skip
+    assert later.names == []
+
+
+def test_classify_compiles_once(caplog):
+    cfg = SolverConfig(n_transient=5, n_record=3, samples_per_rev=64).resolved()
+    sols = [rj.simulate(rj.RotorParams(), w, n_transient=5, n_record=3, samples_per_rev=64)
+            for w in (100.0, 120.0)]  # fmt: skip
+    with CompileLog(caplog) as first:
+        rj.classify(sols[0], rj.RotorParams(), cfg, n_lyapunov=3)
+    assert "jit(classify)" in first.names
+    with CompileLog(caplog) as later:
+        rj.classify(sols[1], rj.RotorParams(k_s=3e7), cfg, n_lyapunov=3)
+    assert later.names == []
