@@ -30,8 +30,16 @@ def map_lyapunov_exponent(
 ) -> Float[Array, ""]:
     """Largest Lyapunov exponent (per iteration) of the map x → step(x).
 
-    The tangent is pushed through `jax.jvp` and renormalised after every iteration; the
-    first `n_discard` iterations align it and are not counted.
+    **Arguments:**
+
+    - `step`: the map, a traceable function from an array to one of the same shape.
+    - `x0`: the starting point, any shape (e.g. (8,)).
+    - `n_iter`: iterations counted.
+    - `n_discard`: iterations run first to align the tangent, not counted.
+
+    **Returns:** the mean log growth of the tangent per iteration, a scalar (natural log).
+
+    The tangent is pushed through `jax.jvp` and renormalised after every iteration.
     """
     x0 = jnp.asarray(x0, dtype=float)
     v0 = jnp.ones_like(x0) / jnp.sqrt(x0.size)
@@ -112,17 +120,21 @@ def lyapunov_exponent(
 
     **Arguments:**
 
-    - `params`: the model; `omega`: rotational speed (rad/s).
+    - `params`: the model (`RotorParams`); `omega`: rotational speed (rad/s), a scalar.
     - `y0`: the starting state, shape (8,) (m, m/s).
     - `n_rev`: revolutions counted, after `n_discard` that align the tangent.
-    - `steps_per_rev`: fixed steps per revolution.
-    - `epsilon`: smoothing width (m) of the smoothed law.
+    - `steps_per_rev`: fixed steps per revolution (default 256).
+    - `epsilon`: smoothing width (m) of the smoothed law (`"smooth"` only).
     - `contact`: `"smooth"` (fixed RK4 of the smoothed law), `"exact"` (`LocatedExact`:
-      the tangent crosses each located contact change, saltation included) or `"paper"`.
+      the tangent crosses each located contact change, saltation included) or `"paper"`
+      (`PaperRK4`, the Eq. (28)–(29) correction at `SolverConfig`'s default tolerance).
+
+    **Returns:** the exponent (1/s), a scalar.
 
     The tangent is pushed by `jax.jvp` and renormalised every revolution. The finite-time
-    error is of order 1/(n_rev T). Numbers are converted to arrays before the jit
-    boundary, so new values never recompile.
+    error is of order 1/(n_rev T). `omega`, `y0` and `epsilon` become arrays before the jit
+    boundary, so new values of them never recompile (new `n_rev`, `n_discard`,
+    `steps_per_rev` or `contact` do).
     """
     map_scheme(contact, 1.0)  # refuse an unknown contact before any compute
     cfg = _map_config(steps_per_rev, epsilon)
@@ -139,9 +151,16 @@ def full_spectrum(
 ) -> tuple[Float[np.ndarray, " n"], Float[np.ndarray, " n"]]:
     """Full (two-sided) spectrum of z + i y sampled at equally spaced `ts` (s), Hann window.
 
-    Returns (frequency in multiples of ω, amplitude in m), ascending in frequency. Positive
-    frequencies are forward whirl, negative backward whirl; a circular whirl of radius a at
-    kω shows amplitude a at k (for a whole number of periods).
+    **Arguments:**
+
+    - `ts`: the sample times (s), shape (n,), equally spaced.
+    - `z`, `y`: the two displacement components (m), shape (n,) each.
+    - `omega`: rotational speed (rad/s), the frequency unit.
+
+    **Returns:** (frequency in multiples of ω, amplitude in m), NumPy arrays of shape (n,),
+    ascending in frequency. The mean is removed first. Positive frequencies are forward
+    whirl, negative backward whirl; a circular whirl of radius a at kω shows amplitude a at
+    k (for a whole number of periods).
     """
     ts = np.asarray(ts)
     signal = np.asarray(z) + 1j * np.asarray(y)
@@ -153,14 +172,27 @@ def full_spectrum(
 
 
 def disc_spectrum(sol: Solution, *, body: str = "disc"):
-    """`full_spectrum` of the disc (or `body="casing"`) over a solution's recorded window."""
+    """`full_spectrum` of the disc (or the casing) over a solution's recorded window.
+
+    **Arguments:**
+
+    - `sol`: an unbatched `Solution`.
+    - `body`: `"disc"` (z1 + i y1) or `"casing"` (z2 + i y2).
+
+    **Returns:** (frequency in multiples of ω, amplitude in m), as `full_spectrum`.
+    """
     i, j = {"disc": (0, 1), "casing": (2, 3)}[body]
     ys = np.asarray(sol.ys)
     return full_spectrum(sol.ts, ys[:, i], ys[:, j], float(sol.omega))
 
 
 def whirl_direction(freq: ArrayLike, amplitude: ArrayLike) -> str:
-    """`"forward"` or `"backward"`: the sign of the largest full-spectrum peak."""
+    """`"forward"` or `"backward"`: the sign of the largest full-spectrum peak.
+
+    **Arguments:**
+
+    - `freq`, `amplitude`: a full spectrum, shape (n,) each, as `full_spectrum` returns.
+    """
     return "forward" if np.asarray(freq)[np.argmax(amplitude)] >= 0 else "backward"
 
 
@@ -240,11 +272,14 @@ def find_periodic_orbit(
 
     **Arguments:**
 
-    - `params`: the model; `omega`: rotational speed (rad/s).
+    - `params`: the model (`RotorParams`); `omega`: rotational speed (rad/s), a scalar.
     - `y_seed`: the Newton start, shape (8,), e.g. a simulated Poincaré point (m, m/s).
     - `period`: revolutions per period, >= 1.
     - `steps_per_rev`, `epsilon`, `contact`: the map's fixed steps, as `lyapunov_exponent`.
     - `rtol`, `atol`, `max_steps`: Newton's (optimistix) tolerances and iterations.
+
+    **Returns:** a `PeriodicOrbit`; a failed Newton solve is reported in its `status`,
+    never raised.
 
     The monodromy matrix is the map's Jacobian by `jax.jacfwd`; its eigenvalues are the
     Floquet multipliers. Unstable orbits, which simulation never settles on, are found as

@@ -56,6 +56,12 @@ def _column(header, names, what, path, line):
 def read_curve(path: str | os.PathLike) -> ForceDisplacementCurve:
     """Read a force–displacement curve from a CSV file.
 
+    **Arguments:**
+
+    - `path`: the CSV file.
+
+    **Returns:** a `ForceDisplacementCurve` (δr in m, F in N), shape (n,) each.
+
     The first line that is neither blank nor a `#` comment is the header. It must name a
     displacement column (δr in m: `displacement_m`, `displacement`, `delta_r`, `deflection`,
     case, spaces, `_` and brackets ignored, so `Displacement (m)` works too) and a force
@@ -131,11 +137,19 @@ _GEOMETRY = ("E", "r", "l")
 class CalibrationReport(eqx.Module):
     """How a calibration went. Relative errors are F_model/F_ref − 1 over the points δr > 0.
 
-    `initial` and `fitted` are the fitted quantities in the order of `fit`, in their own
-    units (k_eq in N/m and α in N/m³, both including their factors; E in Pa; r, l in m).
-    `max_error_*` is the largest |relative error|, `displacement_at_max_*` (m) where it is,
-    `rms_error_*` the root mean square. `iterations` counts solver steps (optax: the steps
-    run); `converged` is the solver's own verdict (optax: final gradient max-norm < gtol).
+    **Fields:**
+
+    - `fit`: the fitted quantities (`"k_eq"`, `"alpha"`, `"E"`, `"r"`, `"l"`).
+    - `method`: the optimizer's class name, or `"optax (<steps> steps)"`.
+    - `initial`, `fitted`: the fitted quantities before and after, in the order of `fit`,
+      shape (k,), in their own units (k_eq in N/m and α in N/m³, both including their
+      factors; E in Pa; r, l in m).
+    - `k_eq`, `alpha`: k_eq (N/m) and α (N/m³) before and after, shape (2,).
+    - `max_error_before`, `max_error_after`: the largest |relative error|.
+    - `displacement_at_max_before`, `displacement_at_max_after`: where it is (m).
+    - `rms_error_before`, `rms_error_after`: the root mean square relative error.
+    - `iterations`: solver steps (optax: the steps run).
+    - `converged`: the solver's own verdict (optax: final gradient max-norm < `gtol`).
     """
 
     fit: tuple[str, ...] = eqx.field(static=True)
@@ -298,19 +312,28 @@ def calibrate(
 ) -> tuple[RotorParams, CalibrationReport]:
     """Fit quantities of Eq. (18), F = k_eq δr + α δr³, to `curve` (δr in m, F in N).
 
-    `fit` names what may change: `"k_eq"` and `"alpha"` (through `k_eq_factor` and
-    `alpha_factor`), or the shaft's `"E"`, `"r"`, `"l"` (Eq. 16 then moves both k_eq and
-    α; the axial load N in newtons is held, so β follows P0). Each is fitted as
-    value0·exp(s), s starting at 0: values stay positive and equally scaled. The residuals
-    are F_model/F_ref − 1 at the points with δr > 0 (a point at δr = 0 says nothing).
+    **Arguments:**
 
-    `optimizer` is an optimistix least-squares solver or minimiser (default
-    `optx.LevenbergMarquardt(rtol=1e-10, atol=1e-10)`, at most `max_steps`), or an optax
-    `GradientTransformation` (e.g. `optax.adam(1e-2)`) run for `steps` steps in a
-    `lax.scan` on half the mean squared residual; that run counts as converged when the
-    final gradient's max-norm (per unit log-scale) is below `gtol`. Errors in `fit`, the
-    curve or the optimizer are raised before any compute. Returns the fitted `RotorParams`
-    and a `CalibrationReport`.
+    - `curve`: the reference `ForceDisplacementCurve`, e.g. from `read_curve` or `fe_curve`.
+    - `params`: the starting model (`RotorParams`).
+    - `fit`: what may change: `"k_eq"` and `"alpha"` (through `k_eq_factor` and
+      `alpha_factor`), or the shaft's `"E"`, `"r"`, `"l"` (Eq. 16 then moves both k_eq and
+      α; the axial load N in newtons is held, so β follows P0).
+    - `optimizer`: an optimistix least-squares solver or minimiser (default
+      `optx.LevenbergMarquardt(rtol=1e-10, atol=1e-10)`), or an optax
+      `GradientTransformation` (e.g. `optax.adam(1e-2)`), run in a `lax.scan` on half
+      the mean squared residual.
+    - `steps`: optax steps run.
+    - `max_steps`: optimistix steps at most.
+    - `gtol`: an optax run counts as converged when the final gradient's max-norm (per
+      unit log-scale) is below this.
+
+    **Returns:** (the fitted `RotorParams`, a `CalibrationReport`).
+
+    Each quantity is fitted as value0·exp(s), s starting at 0: values stay positive and
+    equally scaled. The residuals are F_model/F_ref − 1 at the points with δr > 0 (a point
+    at δr = 0 says nothing). Errors in `fit`, the curve or the optimizer are raised before
+    any compute.
     """
     fit = _check_fit(fit)
     if not isinstance(curve, ForceDisplacementCurve):
@@ -329,6 +352,7 @@ def calibrate(
         if not isinstance(value, int | np.integer) or value < 1:
             raise ValueError(f"{name} = {value!r} is not allowed: must be an integer >= 1")
     _check_curve(curve, len(fit))
+    gtol = jnp.asarray(gtol, dtype=float)  # an array, so that a new value never recompiles
     fitted, report = _fit(curve, params, fit, optimizer, int(steps), int(max_steps), gtol)
     method = type(optimizer).__name__
     if isinstance(optimizer, optax.GradientTransformation):
@@ -339,5 +363,13 @@ def calibrate(
 
 
 def relative_error(params: RotorParams, curve: ForceDisplacementCurve) -> Float[Array, " n"]:
-    """Eq. (18)'s F_model/F_ref − 1 at each point of `curve` (0 where δr = 0)."""
+    """Eq. (18)'s F_model/F_ref − 1 at each point of `curve` (0 where δr = 0).
+
+    **Arguments:**
+
+    - `params`: the model (`RotorParams`), whose k_eq and α are used.
+    - `curve`: the reference `ForceDisplacementCurve`, shape (n,).
+
+    **Returns:** the relative errors, shape (n,).
+    """
     return _relative_errors(params, curve, curve.displacement > 0)

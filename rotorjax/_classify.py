@@ -44,7 +44,12 @@ def rub_form_code(
 
 def rub_form(sol: Solution):
     """The rub form of a `Solution`: a name of `RUB_FORMS`, or a NumPy array of names for
-    a batch."""
+    a batch.
+
+    **Arguments:**
+
+    - `sol`: a `Solution`, batched or not.
+    """
     return _names(RUB_FORMS, rub_form_code(sol.contact_fraction, sol.n_contact_changes))
 
 
@@ -62,7 +67,15 @@ def stroboscopic_period(
 ) -> Int[Array, "*batch"]:
     """Smallest n ≤ `max_period` with |P_{k+n} − P_k| ≤ `atol` for every sample pair, else 0.
 
-    `components` picks what is compared (default the four displacements, m).
+    **Arguments:**
+
+    - `poincare`: stroboscopic samples, shape (*batch, n_samples, dim), n_samples >= 2.
+    - `atol`: the largest difference that counts as equal (m, for displacements).
+    - `max_period`: the largest n tried (also at most n_samples − 1).
+    - `components`: what is compared along the last axis (default the four displacements,
+      m; None: everything).
+
+    **Returns:** the period, an integer array of shape *batch (0: none).
     """
     samples = jnp.asarray(poincare)
     if components is not None:
@@ -80,7 +93,13 @@ def stroboscopic_period(
 
 def chaos_threshold(omega: ArrayLike, n_rev: int) -> Float[Array, "*batch"]:
     """The exponent (1/s) above which `motion_code` calls a response chaotic:
-    `CHAOS_RESOLUTIONS` / (n_rev T) for an estimate over `n_rev` revolutions of T = 2π/ω."""
+    `CHAOS_RESOLUTIONS` / (n_rev T) for an estimate over `n_rev` revolutions of T = 2π/ω.
+
+    **Arguments:**
+
+    - `omega`: rotational speed (rad/s), any shape.
+    - `n_rev`: revolutions of the exponent's estimate.
+    """
     return CHAOS_RESOLUTIONS * jnp.asarray(omega) / (2 * jnp.pi * n_rev)
 
 
@@ -95,6 +114,13 @@ def settling_period(
 ) -> Int[Array, "*batch"]:
     """Smallest n whose gaps |P_{k+n} − P_k| (displacements) decay exponentially over the
     window (see `SETTLING_FACTOR`, `SETTLING_CORRELATION`, `SETTLING_ATOL`), else 0.
+
+    **Arguments:**
+
+    - `poincare`: stroboscopic samples, shape (*batch, n_samples, 8) (m, m/s).
+    - `max_period`: the largest n tried (also at most n_samples // 4).
+
+    **Returns:** the period being settled onto, an integer array of shape *batch (0: none).
 
     Light damping makes 300 revolutions too short at high speed; such a response is settling
     onto a period-n orbit, not quasi-periodic. On a torus the gaps do not trend.
@@ -183,9 +209,13 @@ def classify(
     **Arguments:**
 
     - `sol`: the `Solution` (unbatched inside `vmap`).
-    - `params`, `cfg`: the model and the settings it was solved with.
-    - `lyapunov`: compute the largest Lyapunov exponent and the motion type.
-    - `n_lyapunov`: revolutions of the exponent, after the recorded window.
+    - `params`, `cfg`: the model (`RotorParams`) and the `SolverConfig` it was solved with.
+    - `lyapunov`: compute the largest Lyapunov exponent and the motion type (needs
+      `n_record` >= 2).
+    - `n_lyapunov`: revolutions of the exponent, from the end of the recorded window
+      (after 10 that align the tangent).
+
+    **Returns:** a `Classification`.
 
     The period comes from the recorded stroboscopic points (`stroboscopic_period`); a
     window still settling onto a period-n orbit (`settling_period`) counts as period-n.

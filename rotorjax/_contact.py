@@ -21,20 +21,39 @@ CHI = 0.01
 def hertz_stiffness(
     E1: ArrayLike, E2: ArrayLike, nu1: ArrayLike, nu2: ArrayLike, R_star: ArrayLike
 ) -> Float[Array, "..."]:
-    """k_h = (4/3) E* √R* (N/m^1.5), with 1/E* = (1−ν1²)/E1 + (1−ν2²)/E2 (SPEC §2.1)."""
+    """k_h = (4/3) E* √R* (N/m^1.5), with 1/E* = (1−ν1²)/E1 + (1−ν2²)/E2 (SPEC §2.1).
+
+    **Arguments:**
+
+    - `E1`, `E2`: the disc and casing coating moduli (Pa).
+    - `nu1`, `nu2`: their Poisson ratios.
+    - `R_star`: the effective contact radius R* (m).
+
+    All broadcast against each other.
+    """
     E_star = 1.0 / ((1 - nu1**2) / E1 + (1 - nu2**2) / E2)
     return 4.0 / 3.0 * E_star * jnp.sqrt(R_star)
 
 
 def low_rub_coefficient(chi: ArrayLike = CHI) -> Float[Array, ""]:
-    """C_low of Eq. (20): 2√27/√χ − (54/χ) ln(√27+√χ) + (54/χ) ln √27."""
+    """C_low of Eq. (20): 2√27/√χ − (54/χ) ln(√27+√χ) + (54/χ) ln √27.
+
+    **Arguments:**
+
+    - `chi`: χ, the minor-penetration fraction (default 0.01, giving 0.987352).
+    """
     chi = jnp.asarray(chi)
     s27 = jnp.sqrt(27.0)
     return 2 * s27 / jnp.sqrt(chi) - 54 / chi * (jnp.log(s27 + jnp.sqrt(chi)) - jnp.log(s27))
 
 
 def rub_coefficient(chi: ArrayLike = CHI) -> Float[Array, ""]:
-    """C_mid of Eq. (20): 2(4^{3/2} − χ^{3/2}) / (3√27(4−χ) + 2(4^{3/2} − χ^{3/2}))."""
+    """C_mid of Eq. (20): 2(4^{3/2} − χ^{3/2}) / (3√27(4−χ) + 2(4^{3/2} − χ^{3/2})).
+
+    **Arguments:**
+
+    - `chi`: χ, the minor-penetration fraction (default 0.01, giving 0.204589).
+    """
     chi = jnp.asarray(chi)
     num = 2 * (4**1.5 - chi**1.5)
     return num / (3 * jnp.sqrt(27.0) * (4 - chi) + num)
@@ -43,7 +62,14 @@ def rub_coefficient(chi: ArrayLike = CHI) -> Float[Array, ""]:
 def stage_thresholds(
     k_h: ArrayLike, k_c: ArrayLike, chi: ArrayLike = CHI
 ) -> tuple[Float[Array, "..."], Float[Array, "..."]]:
-    """(p1, p2) (m): p1 = χ k_c²/(27 k_h²), p2 = (2/√27 + 1)·4 k_c²/(27 k_h²), Eq. (20)."""
+    """(p1, p2) (m): p1 = χ k_c²/(27 k_h²), p2 = (2/√27 + 1)·4 k_c²/(27 k_h²), Eq. (20).
+
+    **Arguments:**
+
+    - `k_h`: the coating's Hertz stiffness (N/m^1.5).
+    - `k_c`: the casing's structural stiffness (N/m).
+    - `chi`: χ, the minor-penetration fraction.
+    """
     scale = jnp.asarray(k_c) ** 2 / (27 * jnp.asarray(k_h) ** 2)
     return chi * scale, (2 / jnp.sqrt(27.0) + 1) * 4 * scale
 
@@ -58,7 +84,14 @@ def coating_share_closed_form(
 ) -> Float[Array, "..."]:
     """δ_h (m) by Cardano's formula exactly as Eq. (22)–(23) write it.
 
-    Real only for p ≥ 4 k_c²/(27 k_h²), which holds in the high-rub stage (p ≥ p2).
+    **Arguments:**
+
+    - `penetration`: p = δ − δ0 (m), any shape.
+    - `k_h`: the coating's Hertz stiffness (N/m^1.5).
+    - `k_c`: the casing's structural stiffness (N/m).
+
+    Real only for p ≥ 4 k_c²/(27 k_h²), which holds in the high-rub stage (p ≥ p2); NaN
+    below.
     """
     p = jnp.asarray(penetration)
     disc = p * (27 * p * k_h**2 - 4 * k_c**2)
@@ -132,6 +165,13 @@ def _cubic_root_high_jvp(primals, tangents):
 def coating_share(penetration: ArrayLike, k_h: ArrayLike, k_c: ArrayLike) -> Float[Array, "..."]:
     """δ_h (m), the coating's share of a penetration p ≥ 0 (m), by a robust root of the cubic.
 
+    **Arguments:**
+
+    - `penetration`: p = δ − δ0 (m), >= 0, any shape.
+    - `k_h`: the coating's Hertz stiffness (N/m^1.5).
+    - `k_c`: the casing's structural stiffness (N/m).
+
+    The root of (k_h/k_c) s³ + s² = p, s = √δ_h, that Eq. (22)–(23) write in closed form.
     Valid for every p ≥ 0 and differentiated implicitly, so its derivatives are exact.
     """
     ratio = jnp.asarray(k_h) / jnp.asarray(k_c)
@@ -252,9 +292,17 @@ def normal_force(
 ) -> Float[Array, "..."]:
     """Normal rub force F_N (N) at penetration p = δ − δ0 (m), Eq. (20).
 
-    With `epsilon=None` this is the exact piecewise law, jumps at p1 and p2 included. With a
-    width `epsilon` (m) it is the smoothed law: C², nondecreasing, zero for p ≤ −ε, and equal
-    to the exact law wherever p is more than ε from every stage boundary.
+    **Arguments:**
+
+    - `penetration`: p (m), any shape.
+    - `k_h`: the coating's Hertz stiffness (N/m^1.5).
+    - `k_c`: the casing's structural stiffness (N/m).
+    - `chi`: χ, the minor-penetration fraction.
+    - `epsilon`: None for the exact piecewise law, jumps at p1 and p2 included; or a width
+      (m) for the smoothed law: C², nondecreasing, zero for p ≤ −ε, and equal to the exact
+      law wherever p is more than ε from every stage boundary.
+    - `coating_share_method`: how the high-rub stage gets δ_h: `"robust"` (`coating_share`)
+      or `"closed_form"` (Eq. 22–23).
     """
     if coating_share_method not in ("robust", "closed_form"):
         raise ValueError(
@@ -291,7 +339,13 @@ def _smooth_min(x, bound, width, inv_width):
 
 
 def friction_force(normal: ArrayLike, mu: ArrayLike) -> Float[Array, "..."]:
-    """Coulomb friction F_T = μ F_N (N), Eq. (24)."""
+    """Coulomb friction F_T = μ F_N (N), Eq. (24).
+
+    **Arguments:**
+
+    - `normal`: F_N (N), any shape.
+    - `mu`: the friction coefficient μ.
+    """
     return jnp.asarray(mu) * normal
 
 
@@ -305,7 +359,13 @@ def relative_distance(dz: ArrayLike, dy: ArrayLike) -> Float[Array, "..."]:
 def contact_force_components(
     dz: ArrayLike, dy: ArrayLike, normal: ArrayLike, tangential: ArrayLike
 ) -> tuple[Float[Array, "..."], Float[Array, "..."]]:
-    """(F_z, F_y) (N) on the disc, Eq. (25); dz = z1 − z2, dy = y1 − y2 (m).
+    """(F_z, F_y) (N) on the disc, Eq. (25).
+
+    **Arguments:**
+
+    - `dz`, `dy`: z1 − z2 and y1 − y2 (m), any shape.
+    - `normal`: F_N (N).
+    - `tangential`: F_T (N).
 
     The casing receives (−F_z, −F_y). Both are zero, with finite gradients, at δ = 0.
     """
@@ -355,8 +415,13 @@ class AbstractContact(eqx.Module):
 
 
 class ExactContact(AbstractContact):
-    """The exact piecewise law of Eq. (20), with δ_h by `coating_share_method`
-    (`"robust"` or `"closed_form"`)."""
+    """The exact piecewise law of Eq. (20).
+
+    **Fields:**
+
+    - `coating_share_method`: how the high-rub stage gets δ_h: `"robust"` (default,
+      `coating_share`) or `"closed_form"` (Eq. 22–23).
+    """
 
     coating_share_method: CoatingShareMethod = eqx.field(static=True, default="robust")
 
@@ -369,7 +434,12 @@ DEFAULT_EPSILON = 1e-6
 
 
 class SmoothContact(AbstractContact):
-    """The smoothed law, C² everywhere, with width `epsilon` (m)."""
+    """The smoothed law of Eq. (20), C² everywhere (see `rotorjax.equations.normal_force`).
+
+    **Fields:**
+
+    - `epsilon`: the smoothing width ε (m), > 0; default `DEFAULT_EPSILON` (1e-6).
+    """
 
     epsilon: Float[Array, ""] = eqx.field(
         converter=lambda x: jnp.asarray(x, dtype=float), default=DEFAULT_EPSILON

@@ -28,7 +28,12 @@ KINEMATICS = ("corotational", "von_karman")
 
 
 class ForceDisplacementCurve(eqx.Module):
-    """A midspan force–displacement curve: `displacement` δr (m) and `force` F (N).
+    """A midspan force–displacement curve.
+
+    **Fields:**
+
+    - `displacement`: the midspan deflections δr (m), shape (n,).
+    - `force`: the midspan forces F (N), shape (n,).
 
     `rotorjax.read_curve` reads one from CSV; `fe_curve` computes one with the FE model.
     """
@@ -206,17 +211,25 @@ def fe_force_displacement(
 ) -> Float[Array, " n"]:
     """Midspan force F (N) of the FE shaft at each midspan deflection δr (m).
 
-    The shaft (E, r, l of `params`) is pinned and held axially at both ends and prestressed
-    by N = `params.N` (compressive). `displacement` must be non-decreasing and >= 0: the
-    deflection is stepped up in a `lax.scan`, each `optimistix.Newton` solve seeded by the
-    last. `n_elements` (even, so that the midspan is a node) sets the mesh.
-    `kinematics="corotational"` is exact in the rotations; `"von_karman"` is the moderate
-    rotation theory of the classic semi-analytic solution, for checks. Newton's `rtol` and
-    `atol` apply to the unknowns (translations in units of l, rotations in rad) and to the
-    residual ∂Π/∂y divided by the straight shaft's stiffness diagonal (the same units); a
-    step that does not converge in `max_steps` raises an error. F is the reaction
-    ∂Π/∂w_mid, the static force of Eq. (18). One compile per mesh, kinematics and number of
-    points; new parameter values reuse it.
+    **Arguments:**
+
+    - `params`: the model (`RotorParams`): the shaft's E, r, l and the compressive axial
+      load N = `params.N`.
+    - `displacement`: the deflections δr (m), shape (n,), finite, >= 0 and non-decreasing:
+      they are stepped up in a `lax.scan`, each `optimistix.Newton` solve seeded by the last.
+    - `n_elements`: the mesh, even (so that the midspan is a node).
+    - `kinematics`: `"corotational"` (exact in the rotations) or `"von_karman"` (the
+      moderate-rotation theory of the classic semi-analytic solution, for checks).
+    - `rtol`, `atol`: Newton's tolerances on the unknowns (translations in units of l,
+      rotations in rad) and on the residual ∂Π/∂y divided by the straight shaft's stiffness
+      diagonal (the same units).
+    - `max_steps`: Newton steps per deflection; a step that does not converge raises an
+      error.
+
+    **Returns:** F (N), shape (n,): the reaction ∂Π/∂w_mid, the static force of Eq. (18).
+
+    The shaft is pinned and held axially at both ends. One compile per mesh, kinematics,
+    `max_steps` and number of points; new parameter values and tolerances reuse it.
     """
     _check_inputs(displacement, n_elements, kinematics)
     return _curve_jit(
@@ -224,8 +237,8 @@ def fe_force_displacement(
         jnp.asarray(displacement, dtype=float),
         int(n_elements),
         kinematics,
-        rtol,
-        atol,
+        jnp.asarray(rtol, dtype=float),  # arrays, so that new tolerances never recompile
+        jnp.asarray(atol, dtype=float),
         max_steps,
     )
 
@@ -233,7 +246,14 @@ def fe_force_displacement(
 def fe_curve(
     params: RotorParams, displacement: Float[ArrayLike, " n"], **kwargs
 ) -> ForceDisplacementCurve:
-    """`fe_force_displacement` as a `ForceDisplacementCurve` (δr in m, F in N)."""
+    """`fe_force_displacement` as a `ForceDisplacementCurve` (δr in m, F in N).
+
+    **Arguments:**
+
+    - `params`: the model (`RotorParams`).
+    - `displacement`: the deflections δr (m), shape (n,), >= 0 and non-decreasing.
+    - `**kwargs`: `fe_force_displacement`'s keyword arguments.
+    """
     force = fe_force_displacement(params, displacement, **kwargs)
     return ForceDisplacementCurve(jnp.asarray(displacement, dtype=float), force)
 
@@ -251,6 +271,11 @@ def _linear_stiffness(params: RotorParams, n_elements: int) -> Float[Array, ""]:
 
 def fe_linear_stiffness(params: RotorParams, *, n_elements: int = 32) -> Float[Array, ""]:
     """Small-deflection midspan stiffness dF/dδr at δr = 0 (N/m) of the prestressed FE shaft.
+
+    **Arguments:**
+
+    - `params`: the model (`RotorParams`): E, r, l and the axial load N.
+    - `n_elements`: the mesh, even.
 
     The Schur complement of the energy's Hessian at the straight state: 48EI/l³ exactly at
     N = 0; with N > 0 it tends to the beam-column value as the mesh is refined.

@@ -25,15 +25,32 @@ def _param(default):
 class RotorParams(eqx.Module):
     """The rotor-casing system's physical parameters, SI units, Table 1 as defaults.
 
-    Every numeric field is a JAX array leaf, so `jax.vmap` and `jax.grad` reach it. The axial
-    load is `beta` = N/P0; use `RotorParams.from_axial_load(N)` to give N in newtons.
+    Every numeric field is a JAX array leaf (a scalar, or shape *batch), so `jax.vmap` and
+    `jax.grad` reach it. The axial load is `beta` = N/P0; use
+    `RotorParams.from_axial_load(N)` to give N in newtons.
 
-    `k_h_convention` picks the Hertz stiffness of the coated contact (SPEC §2.1): `"internal"`
-    (disc inside the concave casing, R* = R1 R2/(R2 − R1)), `"external"` (R* = R1 R2/(R1 + R2))
-    or `"given"` (use the field `k_h_given`, N/m^1.5).
+    **Fields:**
 
-    `k_eq_factor` and `alpha_factor` (default 1) scale Eq. (16)'s shaft stiffnesses; they are
-    what `rotorjax.calibrate` fits to a force–displacement curve.
+    - `m1`, `m2`: disc and casing mass (kg).
+    - `e`: disc eccentricity (m).
+    - `R1`, `R2`: disc and casing radius (m); R2 − R1 must be δ0 within 1%.
+    - `l`, `r`: shaft length and radius (m).
+    - `E`: shaft elastic modulus (Pa).
+    - `c_eq`: equivalent shaft damping (N·s/m).
+    - `k_c`: casing structural stiffness (N/m).
+    - `k_s`, `c_s`: casing support stiffness (N/m) and damping (N·s/m).
+    - `E1`, `E2`: disc and casing coating moduli (Pa).
+    - `nu1`, `nu2`: their Poisson ratios.
+    - `delta0`: initial clearance δ0 (m).
+    - `mu`: Coulomb friction coefficient μ.
+    - `beta`: axial load ratio β = N/P0, in [0, 1).
+    - `chi`: χ of Eq. (20), in (0, 4).
+    - `k_h_given`: k_h (N/m^1.5) when `k_h_convention="given"`.
+    - `k_eq_factor`, `alpha_factor`: multipliers (default 1) on Eq. (16)'s k_eq and α;
+      what `rotorjax.calibrate` fits to a force–displacement curve.
+    - `k_h_convention` (static): the Hertz stiffness k_h of the coated contact (SPEC §2.1):
+      `"internal"` (default; disc inside the concave casing, R* = R1 R2/(R2 − R1)),
+      `"external"` (R* = R1 R2/(R1 + R2)) or `"given"` (`k_h_given`).
     """
 
     m1: Float[Array, "*batch"] = _param(58.3613)  # disc mass, kg
@@ -136,13 +153,30 @@ class RotorParams(eqx.Module):
 
 
 def with_coating_modulus(params: RotorParams, E_coating: ArrayLike) -> RotorParams:
-    """Set both coating moduli E1 = E2 = `E_coating` (Pa); traceable, for vmap and grad."""
+    """Set both coating moduli E1 = E2 = `E_coating` (Pa); traceable, for vmap and grad.
+
+    **Arguments:**
+
+    - `params`: the model (`RotorParams`).
+    - `E_coating`: the modulus (Pa), a scalar or shape *batch.
+
+    **Returns:** a new `RotorParams` (not validated).
+    """
     value = jnp.asarray(E_coating, dtype=float)
     return eqx.tree_at(lambda p: (p.E1, p.E2), params, (value, value))
 
 
 def with_field(params: RotorParams, name: str, value: ArrayLike) -> RotorParams:
-    """Set field `name` (or `"E_coating"` for E1 = E2) to `value`; traceable."""
+    """Set field `name` (or `"E_coating"` for E1 = E2) to `value`; traceable.
+
+    **Arguments:**
+
+    - `params`: the model (`RotorParams`).
+    - `name`: a numeric field of `RotorParams`, or `"E_coating"`.
+    - `value`: the new value, in the field's units, a scalar or shape *batch.
+
+    **Returns:** a new `RotorParams` (not validated; `RotorParams.replace` validates).
+    """
     if name == "E_coating":
         return with_coating_modulus(params, value)
     if name not in NUMERIC_FIELDS:

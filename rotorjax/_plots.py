@@ -19,8 +19,18 @@ def _axes(ax, **subplot_kw):
 
 
 def plot_bifurcation(ds, *, color_by: str | None = None, ax=None, markersize: float = 1.0):
-    """Bifurcation diagram of `rotorjax.bifurcation`'s dataset: `strobe` (mm) against the
-    swept parameter, optionally coloured by `"motion"` or `"rub_form"`."""
+    """Bifurcation diagram: `strobe` (mm) against the swept parameter.
+
+    **Arguments:**
+
+    - `ds`: a dataset of `rotorjax.bifurcation`.
+    - `color_by`: None (black), or a coded variable of `ds` to colour by: `"motion"`,
+      `"rub_form"` or `"status"`.
+    - `ax`: the matplotlib `Axes` to draw in (None: a new figure).
+    - `markersize`: the marker size (points).
+
+    **Returns:** (figure, axes).
+    """
     fig, ax = _axes(ax)
     parameter = next(d for d in ds.strobe.dims if d not in ("ic", "revolution"))
     strobe = ds.strobe.transpose(parameter, "ic", "revolution").values * MM
@@ -54,7 +64,16 @@ def _category_colours(n):
 
 def plot_orbit(sol: Solution, params: RotorParams, *, ax=None):
     """Whirl orbits (mm) of the disc and casing over the recorded window, the disc relative
-    to the casing, and the clearance circle δ0."""
+    to the casing, and the clearance circle δ0.
+
+    **Arguments:**
+
+    - `sol`: an unbatched `Solution`.
+    - `params`: the model (`RotorParams`) it was solved with (for δ0).
+    - `ax`: the matplotlib `Axes` to draw in (None: a new figure).
+
+    **Returns:** (figure, axes).
+    """
     fig, ax = _axes(ax)
     ys = np.asarray(sol.ys) * MM
     theta = np.linspace(0, 2 * np.pi, 361)
@@ -73,7 +92,16 @@ def plot_orbit(sol: Solution, params: RotorParams, *, ax=None):
 
 def plot_waveform(sol: Solution, params: RotorParams, *, axes=None):
     """Waveforms over the recorded window: y1 (mm), and the relative radial displacement
-    δ = |disc − casing| (mm) against the clearance δ0."""
+    δ = |disc − casing| (mm) against the clearance δ0.
+
+    **Arguments:**
+
+    - `sol`: an unbatched `Solution`.
+    - `params`: the model (`RotorParams`) it was solved with (for δ0).
+    - `axes`: two matplotlib `Axes`, one above the other (None: a new figure).
+
+    **Returns:** (figure, axes).
+    """
     import matplotlib.pyplot as plt
 
     if axes is None:
@@ -93,7 +121,16 @@ def plot_waveform(sol: Solution, params: RotorParams, *, axes=None):
 
 
 def plot_spectrum(sol: Solution, *, ax=None, span: float = 5.0):
-    """Full spectrum of z1 + i y1 (mm) against frequency/ω, forward (+) and backward (−)."""
+    """Full spectrum of z1 + i y1 (mm) against frequency/ω, forward (+) and backward (−).
+
+    **Arguments:**
+
+    - `sol`: an unbatched `Solution` (see `disc_spectrum`).
+    - `ax`: the matplotlib `Axes` to draw in (None: a new figure).
+    - `span`: the largest |frequency|/ω shown.
+
+    **Returns:** (figure, axes).
+    """
     fig, ax = _axes(ax)
     freq, amplitude = disc_spectrum(sol)
     keep = np.abs(freq) <= span

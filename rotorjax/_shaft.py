@@ -22,18 +22,41 @@ def cross_section_area(r: ArrayLike) -> Float[Array, "..."]:
 
 
 def buckling_load(E: ArrayLike, r: ArrayLike, l: ArrayLike) -> Float[Array, "..."]:
-    """Static buckling load P0 = 9.870 E I / l² (N), Eq. (27)."""
+    """Static buckling load P0 = 9.870 E I / l² (N), Eq. (27).
+
+    **Arguments:**
+
+    - `E`, `r`, `l`: the shaft's elastic modulus (Pa), radius (m) and length (m).
+
+    All broadcast against each other.
+    """
     return BUCKLING_COEFFICIENT * E * second_moment_of_area(r) / jnp.asarray(l) ** 2
 
 
 def linear_stiffness(E: ArrayLike, r: ArrayLike, l: ArrayLike, N: ArrayLike) -> Float[Array, "..."]:
-    """k_eq = E I π⁴ / (2 l³) − N π² / (2 l) (N/m), Eq. (16)."""
+    """k_eq = E I π⁴ / (2 l³) − N π² / (2 l) (N/m), Eq. (16).
+
+    **Arguments:**
+
+    - `E`, `r`, `l`: the shaft's elastic modulus (Pa), radius (m) and length (m).
+    - `N`: the compressive axial load (N).
+
+    All broadcast against each other.
+    """
     l = jnp.asarray(l)
     return E * second_moment_of_area(r) * jnp.pi**4 / (2 * l**3) - N * jnp.pi**2 / (2 * l)
 
 
 def cubic_stiffness(E: ArrayLike, r: ArrayLike, l: ArrayLike, N: ArrayLike) -> Float[Array, "..."]:
-    """α = (E A + N) · 3 π⁴ / (16 l³) (N/m³), Eq. (16)."""
+    """α = (E A + N) · 3 π⁴ / (16 l³) (N/m³), Eq. (16).
+
+    **Arguments:**
+
+    - `E`, `r`, `l`: the shaft's elastic modulus (Pa), radius (m) and length (m).
+    - `N`: the compressive axial load (N).
+
+    All broadcast against each other.
+    """
     return (E * cross_section_area(r) + N) * 3 * jnp.pi**4 / (16 * jnp.asarray(l) ** 3)
 
 
@@ -44,7 +67,18 @@ def restoring_force(
     c_eq: ArrayLike = 0.0,
     delta_r_dot: ArrayLike = 0.0,
 ) -> Float[Array, "..."]:
-    """F = k_eq δr + α δr³ + c_eq δr' (N), Eq. (18); δr is the disc's radial displacement (m)."""
+    """F = k_eq δr + α δr³ + c_eq δr' (N), Eq. (18).
+
+    **Arguments:**
+
+    - `delta_r`: δr, the disc's radial displacement √(z1² + y1²) of Eq. (19) (m).
+    - `k_eq`: the linear stiffness (N/m).
+    - `alpha`: the cubic stiffness (N/m³).
+    - `c_eq`: the damping (N·s/m; default 0, the static force).
+    - `delta_r_dot`: δr' (m/s).
+
+    All broadcast against each other.
+    """
     delta_r = jnp.asarray(delta_r)
     return k_eq * delta_r + alpha * delta_r**3 + c_eq * jnp.asarray(delta_r_dot)
 
@@ -93,6 +127,11 @@ def beam_column_stiffness(
 
     (Timoshenko & Gere, Theory of Elastic Stability, ch. 1). χ(0) = 1, and k → 0 at the Euler
     load N = π² E I/l². Compare Eq. (16)'s one-sine-mode k_eq = E I π⁴/(2 l³) − N π²/(2 l).
+
+    **Arguments:**
+
+    - `E`, `r`, `l`: the shaft's elastic modulus (Pa), radius (m) and length (m).
+    - `N`: the axial force (N; > 0 compressive, < 0 tension).
     """
     q = _beam_column_q(E, r, l, N)
     EI = E * second_moment_of_area(r)
@@ -105,6 +144,10 @@ def sine_mode_cubic_stiffness(E: ArrayLike, r: ArrayLike, l: ArrayLike) -> Float
 
     Eq. (16)'s (E A + N) 3π⁴/(16 l³) is 1.5 (1 + N/EA) times this: 3π⁴/16 follows if the
     axial displacement is set to zero instead, so that ½w'² varies along the shaft.
+
+    **Arguments:**
+
+    - `E`, `r`, `l`: the shaft's elastic modulus (Pa), radius (m) and length (m).
     """
     return E * cross_section_area(r) * jnp.pi**4 / (8 * jnp.asarray(l) ** 3)
 
@@ -122,6 +165,11 @@ def galerkin_cubic_stiffness(
 
     u = (l/2)√(N/EI). At N = 0 the shape is the static one, Φ = 4.8 and α = 11.52 E A/l³.
     Accurate to round-off for |N| ≤ π² E I/l² (the Euler load).
+
+    **Arguments:**
+
+    - `E`, `r`, `l`: the shaft's elastic modulus (Pa), radius (m) and length (m).
+    - `N`: the axial force (N; > 0 compressive, < 0 tension).
     """
     q = _beam_column_q(E, r, l, N)
     EA = E * cross_section_area(r)

@@ -207,8 +207,14 @@ def status_counts(group: zarr.Group) -> dict[str, int]:
 def open_grid(path) -> xr.Dataset:
     """The store at `path` as a labelled `xarray.Dataset` with one dim per study axis.
 
-    Loads the store into memory; `xarray.open_zarr(path)` is the lazy flat view (dim
-    `point`, C order over `attrs["grid_dims"]`). `computed` marks the finished points."""
+    **Arguments:**
+
+    - `path`: the zarr store that `run_grid_study` writes.
+
+    **Returns:** the dataset, loaded into memory; `computed` marks the finished points
+    (unfinished ones read as NaN, or -1 for integer codes). `xarray.open_zarr(path)` is the
+    lazy flat view (dim `point`, C order over `attrs["grid_dims"]`).
+    """
     flat = xr.open_zarr(path)
     dims = flat.attrs["grid_dims"].split()
     shape = tuple(flat.attrs["grid_shape"])

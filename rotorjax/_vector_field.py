@@ -48,7 +48,13 @@ class Coefficients(eqx.Module):
 
 
 def penetration(y: Float[Array, "8"], delta0: ArrayLike) -> Float[Array, ""]:
-    """p = √((z1−z2)² + (y1−y2)²) − δ0 (m), Eq. (21)."""
+    """p = √((z1−z2)² + (y1−y2)²) − δ0 (m), Eq. (21).
+
+    **Arguments:**
+
+    - `y`: the state, shape (8,), ordered as `STATE_NAMES` (m, m/s).
+    - `delta0`: the clearance δ0 (m).
+    """
     return relative_distance(y[0] - y[2], y[1] - y[3]) - delta0
 
 
@@ -62,7 +68,18 @@ def contact_law(coeffs: Coefficients, contact: AbstractContact | ContactLaw):
 def rub_forces(
     y: Float[Array, "8"], coeffs: Coefficients, contact: AbstractContact | ContactLaw
 ) -> tuple[Float[Array, ""], Float[Array, ""], Float[Array, ""]]:
-    """(F_N, F_z, F_y) (N): normal force and its components on the disc, Eq. (20)–(25)."""
+    """(F_N, F_z, F_y) (N): normal force and its components on the disc, Eq. (20)–(25).
+
+    **Arguments:**
+
+    - `y`: the state, shape (8,), ordered as `STATE_NAMES` (m, m/s).
+    - `coeffs`: the constants of Eq. (26), `Coefficients.from_params(params)`.
+    - `contact`: the contact law, an `ExactContact` or `SmoothContact` (or a `ContactLaw`
+      already built from one).
+
+    **Returns:** three scalars (N), with Coulomb friction F_T = μ F_N (Eq. 24). The casing
+    receives (−F_z, −F_y).
+    """
     dz, dy = y[0] - y[2], y[1] - y[3]
     p = relative_distance(dz, dy) - coeffs.delta0
     normal = contact_law(coeffs, contact)(p)
@@ -118,9 +135,16 @@ def vector_field(
     y: Float[Array, "8"],
     args: tuple[RotorParams, ArrayLike, AbstractContact],
 ) -> Float[Array, "8"]:
-    """dy/dt of Eq. (26) for `diffrax.ODETerm`; `args = (params, omega, contact)`.
+    """dy/dt of Eq. (26) for `diffrax.ODETerm`.
 
-    `omega` is the rotational speed (rad/s), `contact` an `ExactContact` or `SmoothContact`.
+    **Arguments:**
+
+    - `t`: time (s).
+    - `y`: the state, shape (8,), ordered as `STATE_NAMES` (m, m/s).
+    - `args`: (params, omega, contact): the `RotorParams`, the rotational speed (rad/s) and
+      an `ExactContact` or `SmoothContact`.
+
+    **Returns:** dy/dt, shape (8,) (m/s, m/s²).
     """
     params, omega, contact = args
     return coefficient_field(t, y, Coefficients.from_params(params), omega, contact)

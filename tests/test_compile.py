@@ -95,3 +95,28 @@ def test_classify_compiles_once(caplog):
     with CompileLog(caplog) as later:
         rj.classify(sols[1], rj.RotorParams(k_s=3e7), cfg, n_lyapunov=3)
     assert later.names == []
+
+
+def test_fe_curve_compiles_once_for_new_tolerances(caplog):
+    displacement = jnp.linspace(0.0, 0.004, 3)
+    kwargs = dict(n_elements=4, max_steps=20)
+    with CompileLog(caplog) as first:
+        rj.fe_force_displacement(rj.RotorParams(), displacement, rtol=1e-9, **kwargs)
+    assert "jit(_curve)" in first.names
+    with CompileLog(caplog) as later:
+        rj.fe_force_displacement(rj.RotorParams(beta=0.3), displacement, rtol=2e-9, atol=1e-9,
+                                 **kwargs)  # fmt: skip
+    assert later.names == []
+
+
+def test_calibrate_compiles_once_for_a_new_tolerance(caplog):
+    params = rj.RotorParams()
+    displacement = jnp.linspace(0.0, 0.01, 5)
+    force = rj.equations.restoring_force(displacement, 1.1 * params.k_eq, 0.7 * params.alpha)
+    curve = rj.ForceDisplacementCurve(displacement, force)
+    with CompileLog(caplog) as first:
+        rj.calibrate(curve, params, gtol=1e-8)
+    assert "jit(_fit)" in first.names
+    with CompileLog(caplog) as later:
+        rj.calibrate(curve, params.replace(beta=0.1), gtol=2e-8)
+    assert later.names == []

@@ -1,32 +1,94 @@
-"""Every notebook runs top to bottom (quick mode is the notebooks' default)."""
+"""Every notebook runs top to bottom (quick mode is the notebooks' default) and shows what
+it says it shows: the numbers it prints are checked against independent values."""
 
+import re
 from pathlib import Path
 
 import nbformat
+import numpy as np
 import pytest
 from nbclient import NotebookClient
 
-NOTEBOOKS = sorted((Path(__file__).parent.parent / "notebooks").glob("*.ipynb"))
+import rotorjax as rj
+
+NOTEBOOKS = {
+    p.stem: p for p in sorted((Path(__file__).parent.parent / "notebooks").glob("*.ipynb"))
+}
+_EXECUTED = {}
 
 
-def test_there_are_three_notebooks():
-    assert len(NOTEBOOKS) == 3
+def executed(name, tmp_path_factory):
+    """The notebook `name`, executed once per test module."""
+    if name not in _EXECUTED:
+        notebook = nbformat.read(NOTEBOOKS[name], as_version=4)
+        folder = tmp_path_factory.mktemp(name)
+        NotebookClient(notebook, timeout=600, kernel_name="python3",
+                       resources={"metadata": {"path": str(folder)}}).execute()  # fmt: skip
+        _EXECUTED[name] = notebook
+    return _EXECUTED[name]
 
 
-@pytest.mark.parametrize("path", NOTEBOOKS, ids=[p.stem for p in NOTEBOOKS])
-def test_notebook_executes(path, tmp_path):
-    notebook = nbformat.read(path, as_version=4)
-    NotebookClient(
-        notebook,
-        timeout=600,
-        kernel_name="python3",
-        resources={"metadata": {"path": str(tmp_path)}},
-    ).execute()
-    errors = [
-        o
-        for c in notebook.cells
-        if c.cell_type == "code"
-        for o in c.get("outputs", [])
-        if o.output_type == "error"
-    ]
-    assert not errors
+def outputs(notebook, kind):
+    """Every output of type `kind` ("error", "stream", "image/png", "text/plain")."""
+    found = []
+    for cell in notebook.cells:
+        for out in cell.get("outputs", []) if cell.cell_type == "code" else []:
+            if kind in ("error", "stream") and out.output_type == kind:
+                found.append(out.get("text", out.get("evalue", "")))
+            elif kind in out.get("data", {}):
+                found.append(out["data"][kind])
+    return found
+
+
+def printed(notebook):
+    return "".join(outputs(notebook, "stream"))
+
+
+@pytest.mark.parametrize("name", list(NOTEBOOKS))
+def test_notebook_runs_without_errors_and_draws_its_figures(name, tmp_path_factory):
+    notebook = executed(name, tmp_path_factory)
+    assert outputs(notebook, "error") == []
+    code = [c for c in notebook.cells if c.cell_type == "code"]
+    drawing = [c for c in code if re.search(r"rj\.plot_|plt\.subplots", c.source)]
+    assert drawing
+    for cell in drawing:  # each drawing cell shows its figure
+        assert any("image/png" in out.get("data", {}) for out in cell.outputs), cell.source
+
+
+def test_model_notebook_prints_the_derived_model(tmp_path_factory):
+    text = printed(executed("01_model_and_contact", tmp_path_factory))
+    params = rj.RotorParams(beta=0.5)
+    assert f"k_eq = {float(params.k_eq):.6g} N/m" == "k_eq = 984265 N/m"  # SPEC §3, β = 0.5
+    assert "k_eq = 984265 N/m" in text
+    assert "RotorParams.beta = 1.2 is not allowed" in text
+    closed, robust = re.findall(r"(closed form|robust)\s*: \[([^\]]*)\]", text)
+    values = [np.array(found[1].split(), float) for found in (closed, robust)]
+    np.testing.assert_allclose(*values, rtol=1e-8)
+    assert "success partial_rub" in text  # 105 rad/s at β = 0.5: above the first rub
+
+
+def test_analysis_notebook_finds_the_dry_whip_the_damping_rate_and_a_stable_orbit(
+    tmp_path_factory,
+):
+    text = printed(executed("02_bifurcation_and_classification", tmp_path_factory))
+    assert "full_annular_rub whirl: backward" in text  # 200 rad/s from rest: dry whip
+    lam, rate = (float(x) for x in re.search(r"lambda = (\S+) 1/s; -c_eq/\(2 m1\) = (\S+)", text)
+                 .groups())  # fmt: skip
+    params = rj.RotorParams()
+    assert rate == pytest.approx(-float(params.c_eq) / (2 * float(params.m1)), abs=1e-3)
+    # The finite-time error falls as 1/n: 3.8% at 400 revolutions, so under 35% at 50.
+    assert lam < 0 and abs(lam - rate) < 0.35 * abs(rate)
+    assert "converged: True stable: True" in text
+    moduli = re.search(r"\|multipliers\|: \[([^\]]*)\]", text).group(1).split()
+    assert max(float(m) for m in moduli) < 1
+
+
+def test_parameter_notebook_finds_the_first_rub_and_calibrates(tmp_path_factory):
+    text = printed(executed("03_coating_and_support", tmp_path_factory))
+    # The first rub does not depend on k_s (REPRODUCTION.md row 14), the penetration does.
+    firsts = re.findall(r"first rub at (\S+) rad/s, max penetration (\S+) µm", text)
+    assert [float(w) for w, _ in firsts] == [101.0, 101.0]
+    assert float(firsts[0][1]) < float(firsts[1][1])
+    before, after = (float(x) for x in re.search(r"max error (\S+)% -> calibrated (\S+)%", text)
+                     .groups())  # fmt: skip
+    assert before > 40 and after < 2  # REPRODUCTION.md row 16: 49% before, 1.4% after
