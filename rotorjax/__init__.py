@@ -1,16 +1,23 @@
 """rotorjax: a differentiable JAX model of a rotor-casing system under axial load and radial rub.
 
 Importing rotorjax enables JAX's float64 mode: the contact stages lie at sub-nanometre
-penetrations and need it (SPEC §2.6). The paper's equations, one function each, are in
-`rotorjax.equations`.
+penetrations and need it (SPEC §2.6). If JAX's backend has not started yet, it also
+exposes every CPU core as a host device (`XLA_FLAGS`), so that batched entry points shard
+over them; `ROTORJAX_HOST_DEVICES=off` (or your own `XLA_FLAGS` device count) prevents it.
+The paper's equations, one function each, are in `rotorjax.equations`.
 """
 
 import importlib.metadata as _metadata
 
+from ._platform import use_all_cores as _use_all_cores
+
+_use_all_cores()  # every core a host device, if JAX has not started (see README)
+
 import jax as _jax
 
 _jax.config.update("jax_enable_x64", True)
-if not _jax.numpy.zeros(()).dtype == _jax.numpy.float64:  # pragma: no cover
+# Checked without starting the backend, so that jax.distributed may still be initialised.
+if _jax.dtypes.canonicalize_dtype(float) != _jax.numpy.float64:  # pragma: no cover
     raise RuntimeError("rotorjax needs float64: could not enable jax_enable_x64")
 
 from . import equations as equations

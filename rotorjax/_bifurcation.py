@@ -10,6 +10,7 @@ import numpy as np
 import xarray as xr
 from jaxtyping import Array, ArrayLike, Float
 
+from ._batching import map_in_chunks, point_function
 from ._classify import MAX_PERIOD, N_LYAPUNOV, classify, lyapunov_scheme_name, stroboscopic_period
 from ._grid import check_axes
 from ._params import RotorParams, with_field
@@ -21,7 +22,15 @@ from ._vector_field import STATE_NAMES
 
 def initial_states(n_ics: int, delta0: float = 2.5e-3) -> Float[Array, "n_ics 8"]:
     """`n_ics` starting states: rest first, then the disc displaced (at rest) to radii
-    2δ0·k/n_ics at angles 2πk/n_ics, k = 1 … n_ics − 1, with the casing centred."""
+    2δ0·k/n_ics at angles 2πk/n_ics, k = 1 … n_ics − 1, with the casing centred.
+
+    **Arguments:**
+
+    - `n_ics`: the number of states, >= 1.
+    - `delta0`: the clearance δ0 (m) that scales the radii.
+
+    **Returns:** the states, shape (n_ics, 8), ordered as `STATE_NAMES` (m, m/s).
+    """
     if n_ics < 1:
         raise ValueError(f"ics = {n_ics} is not allowed: must be >= 1")
     k = jnp.arange(n_ics)
@@ -100,10 +109,11 @@ def _point_function(params, parameter, omega, settings):
     return point
 
 
-@eqx.filter_jit
-def _batch(params, parameter, values, omega, y0s, settings):
-    """Independent points: vmapped over (value, initial state) pairs."""
-    return jax.vmap(_point_function(params, parameter, omega, settings))(values, y0s)
+def _independent_point(shared, batched, *, parameter):
+    """One independent point: `batched` is its (value, initial state)."""
+    params, omega, settings = shared
+    value, y0 = batched
+    return _point_function(params, parameter, omega, settings)(value, y0)
 
 
 @eqx.filter_jit
@@ -143,21 +153,25 @@ def bifurcation(
 
     - `params`: the model (`RotorParams`).
     - `values`: the swept values, 1-D (rad/s for `omega`).
-    - `parameter`: `"omega"` or any axis of `rotorjax.grid` (then `omega`, rad/s, is fixed).
+    - `parameter`: `"omega"` or any other axis of `rotorjax.grid`.
     - `state`: the state name of the `strobe` variable (`STATE_NAMES`).
-    - `ics`: a number of starting states (`initial_states`) or an array (n_ics, 8).
+    - `omega`: the fixed rotational speed (rad/s) when `parameter` is not `"omega"`.
+    - `ics`: a number of starting states (`initial_states`, scaled by `params.delta0`) or
+      an array of them, shape (n_ics, 8) (m, m/s).
     - `continuation`: None (every point from its starting state, vmapped over
-      values × ics, in batches of `batch_size`, with a progress bar if `progress`), or
-      `"up"` / `"down"`: the sweep in that order, each point from the previous end state.
-    - `converge`: run the transient in chunks of `chunk` revolutions until the stroboscopic
-      map repeats (period ≤ 8), at most `max_transient` revolutions.
+      values × ics, `batch_size` points per device and call (default 64) over every local
+      device, with a progress bar if `progress`), or `"up"` / `"down"`: the sweep in that
+      order, each point from the previous end state.
+    - `converge`: instead of `n_transient`, run the transient in chunks of `chunk`
+      revolutions until the stroboscopic map repeats (period ≤ 8) or `max_transient`
+      revolutions are reached (checked after each chunk).
     - `lyapunov`: the largest Lyapunov exponent over `n_lyapunov` revolutions and the
       motion type (see `rotorjax.classify`).
     - `**solver`: `SolverConfig` settings (`n_transient`, `n_record`, `samples_per_rev`,
       `steps_per_rev`, `contact`, `epsilon`, ...), with its defaults.
 
     **Returns:** an `xarray.Dataset` with dims (parameter, ic, revolution, state): `strobe`
-    (the chosen `state`, m), `poincare`, the diagnostics, `period`, `settling_period`,
+    (the chosen `state`, m or m/s), `poincare`, the diagnostics, `period`, `settling_period`,
     `converged`, `rub_form` and, with `lyapunov=True`, `lyapunov` (1/s),
     `chaos_threshold` and `motion`. Its attributes record the solver settings and the
     scheme of the exponent (`lyapunov_scheme`).
@@ -218,26 +232,24 @@ def _rk4_steps(cfg, lyapunov):
 
 
 def _run_batches(params, parameter, values, y0s, omega, settings, batch_size, progress):
-    total = values.size
-    size = total if batch_size is None else min(batch_size, total)
-    n_batches = -(-total // size)
-    pad = n_batches * size - total
-    # Pad to whole batches (repeating the last point) so that every batch reuses one compile.
-    values = np.concatenate([values, np.repeat(values[-1:], pad)])
-    y0s = np.concatenate([y0s, np.repeat(y0s[-1:], pad, axis=0)])
-    results = []
-    batches = range(n_batches)
+    """The independent points in chunks of `batch_size` per device, over every device."""
+    bar = None
     if progress:
         from tqdm.auto import tqdm
 
-        batches = tqdm(batches, desc="bifurcation", unit="batch")
-    for b in batches:
-        sl = slice(b * size, (b + 1) * size)
-        out = _batch(
-            params, parameter, jnp.asarray(values[sl]), omega, jnp.asarray(y0s[sl]), settings
+        bar = tqdm(total=values.size, desc="bifurcation", unit="point")
+    point = point_function(_independent_point, parameter=parameter)
+    try:
+        return map_in_chunks(
+            point,
+            (params, omega, settings),
+            (values, y0s),
+            chunk_size=batch_size,
+            progress=None if bar is None else lambda n: bar.update(n - bar.n),
         )
-        results.append(jax.tree_util.tree_map(np.asarray, out))
-    return {k: np.concatenate([r[k] for r in results])[:total] for k in results[0]}
+    finally:  # fmt: skip
+        if bar is not None:
+            bar.close()
 
 
 def _dataset(out, parameter, values, n_ics, state, continuation, settings) -> xr.Dataset:
@@ -245,7 +257,8 @@ def _dataset(out, parameter, values, n_ics, state, continuation, settings) -> xr
     trailing = {"poincare": ("revolution", "state"), "y_final": ("state",)}
     data = {
         "strobe": ((*dims, "revolution"), out["poincare"][..., STATE_NAMES.index(state)],
-                   {**attrs("strobe"), "state": state}),
+                   {**attrs("strobe"), "state": state,
+                    "units": "m/s" if state.startswith("d") else "m"}),
     }  # fmt: skip
     for name, value in out.items():
         data[name] = ((*dims, *trailing.get(name, ())), value, attrs(name))
@@ -285,7 +298,15 @@ def class_names(ds: xr.Dataset, variable: str) -> Sequence[str]:
 
 
 def class_counts(ds: xr.Dataset, variable: str = "motion") -> dict[str, int]:
-    """How many points of `ds` fall in each class of `variable` (classes that occur)."""
+    """How many points of `ds` fall in each class of `variable` (classes that occur).
+
+    **Arguments:**
+
+    - `ds`: a dataset of `bifurcation`, every point computed.
+    - `variable`: a coded variable: `"motion"`, `"rub_form"` or `"status"`.
+
+    **Returns:** a dict from class name to number of points.
+    """
     names = class_names(ds, variable)
     counts = np.bincount(ds[variable].values.ravel(), minlength=len(names))
     return {name: int(count) for name, count in zip(names, counts, strict=True) if count}

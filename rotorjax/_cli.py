@@ -281,8 +281,17 @@ def build_parser() -> argparse.ArgumentParser:
     from ._sensitivity import SENSITIVITY_DEFAULTS
 
     parser = argparse.ArgumentParser(
-        prog="rotorjax", description="Rotor-casing system under axial load and radial rub."
+        prog="rotorjax", description="Rotor-casing system under axial load and radial rub.",
+        epilog="Every CPU core is a JAX host device (ROTORJAX_HOST_DEVICES=off or your own "
+        "XLA_FLAGS device count turn this off). Compiled programs are kept in a per-user "
+        "cache (~/.cache/rotorjax/xla; ROTORJAX_CACHE_DIR moves it, =off turns it off).",
+    )  # fmt: skip
+    parser.add_argument(
+        "--cache-dir",
+        default=None,
+        help="compilation cache folder (default: ~/.cache/rotorjax/xla)",
     )
+    parser.add_argument("--no-cache", action="store_true", help="no compilation cache")
     sub = parser.add_subparsers(dest="command", required=True)
 
     p = sub.add_parser("info", help="derived model quantities (k_eq, alpha, k_h, stages)")
@@ -364,8 +373,13 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv=None) -> int:
+    """The `rotorjax` command: parse `argv`, set up the compilation cache, run; returns the
+    exit status (2 for bad input)."""
+    from ._platform import cache_dir, use_compilation_cache
+
     args = build_parser().parse_args(argv)
     try:
+        use_compilation_cache(cache_dir(args.cache_dir, args.no_cache))
         args.func(args)
     except ValueError as error:
         print(f"rotorjax: error: {error}", file=sys.stderr)

@@ -2,14 +2,14 @@
 
 from collections.abc import Mapping, Sequence
 
-import jax
 import jax.numpy as jnp
 import numpy as np
 import xarray as xr
 from jaxtyping import ArrayLike, Float
 
+from ._batching import can_shard, map_in_chunks, point_function
 from ._params import NUMERIC_FIELDS, RotorParams, with_field
-from ._simulate import _simulate, check_rk4_stability
+from ._simulate import check_rk4_stability, run_simulation
 from ._solver import solver_config
 from ._variables import AXIS_UNITS, attrs
 from ._vector_field import STATE_NAMES
@@ -74,9 +74,11 @@ def grid(
     axes: Mapping[str, ArrayLike],
     *,
     keep: Sequence[str] = ("poincare",),
+    chunk_size: int | None = None,
     **solver,
 ) -> xr.Dataset:
-    """Run `simulate` over the Cartesian product of `axes`, vmapped, in one compiled call.
+    """Run `simulate` over the Cartesian product of `axes`, vmapped and sharded over every
+    local device in chunks (one compiled program for the whole grid).
 
     **Arguments:**
 
@@ -85,6 +87,8 @@ def grid(
       or any numeric `RotorParams` field.
     - `keep`: what to keep besides the diagnostics: `"poincare"` (dims …, revolution,
       state) and `"ys"` (…, sample, state, with `ts`).
+    - `chunk_size`: points per device and compiled call (default 64). The results do not
+      depend on the number of devices.
     - `**solver`: `SolverConfig` settings, with its defaults.
 
     **Returns:** an `xarray.Dataset` with one dimension per axis, in the given order. A
@@ -94,18 +98,19 @@ def grid(
     checked = check_axes(params, axes, rk4_steps=cfg.fixed_rk4_steps)
     names = list(checked)
     shape = tuple(len(checked[n]) for n in names)
-    mesh = np.meshgrid(*(checked[n] for n in names), indexing="ij")
-    flat = [jnp.asarray(m.reshape(-1)) for m in mesh]
-    param_names = [n for n in names if n != "omega"]
-    omega_index = names.index("omega")
-
-    def run(*values):
-        values = list(values)
-        omega = values.pop(omega_index)
-        return _simulate(_set_all(params, param_names, values), omega, jnp.zeros(8), cfg)
-
-    sol = jax.vmap(run)(*flat)
+    mesh = dict(zip(names, np.meshgrid(*(checked[n] for n in names), indexing="ij"), strict=True))
+    omegas = mesh.pop("omega").reshape(-1)
+    values = tuple(m.reshape(-1) for m in mesh.values())
+    point = point_function(_grid_point, names=tuple(mesh))
+    sol = map_in_chunks(point, (params, cfg), (omegas, values), chunk_size=chunk_size,
+                        shard=can_shard(cfg))  # fmt: skip
     return _to_dataset(sol, names, [checked[n] for n in names], shape, keep)
+
+
+def _grid_point(shared, batched, *, names):
+    params, cfg = shared
+    omega, values = batched
+    return run_simulation(_set_all(params, names, values), omega, jnp.zeros(8), cfg)
 
 
 def _to_dataset(sol, names, coords, shape, keep=("poincare",)) -> xr.Dataset:
@@ -134,10 +139,15 @@ def _to_dataset(sol, names, coords, shape, keep=("poincare",)) -> xr.Dataset:
 def first_rub_speed(
     params: RotorParams, omegas: Float[ArrayLike, " n"], **solver
 ) -> tuple[float, xr.Dataset]:
-    """Lowest speed in `omegas` (rad/s) with contact (p > 0) in the recorded window.
+    """Lowest speed in `omegas` with contact (p > 0) in the recorded window, each from rest.
 
-    Each speed starts from rest; `**solver` are `SolverConfig` settings. Returns (the
-    speed in rad/s, or NaN if none; the `grid` dataset).
+    **Arguments:**
+
+    - `params`: the model (`RotorParams`).
+    - `omegas`: the speeds tried, 1-D (rad/s).
+    - `**solver`: `SolverConfig` settings, with its defaults.
+
+    **Returns:** (the speed in rad/s, or NaN if none rubs; the `grid` dataset).
     """
     ds = grid(params, {"omega": omegas}, keep=(), **solver)
     touching = ds.omega.values[(ds.max_penetration.values > 0) & (ds.status.values == 0)]

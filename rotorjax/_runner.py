@@ -16,6 +16,7 @@ import numpy as np
 from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
 from . import _store
+from ._batching import can_shard
 from ._classify import classify
 from ._params import with_field
 from ._simulate import run_simulation
@@ -108,14 +109,22 @@ def run_grid_study(
 ) -> dict:
     """Run `study` into the zarr store at `store`, resuming whatever is already there.
 
+    **Arguments:**
+
+    - `study`: the `GridStudy` (see `load_grid_study`).
+    - `store`: the zarr store's path; created, or resumed if it holds this study.
+    - `progress`: show a progress bar.
+    - `process_index`, `process_count`: this process and the number sharing the store
+      (default `jax.process_index()` and `jax.process_count()`, e.g. after
+      `jax.distributed.initialize`); process i runs the chunks k with k mod count = i.
+
     Each compiled call runs one chunk of `study.chunk_size` points on each of this
-    process's devices, sharded along a 1-D mesh (the last call padded). With several
-    processes (default `jax.process_index()` of `jax.process_count()`, e.g. after
-    `jax.distributed.initialize`) process i runs the chunks k with k mod count = i, all into
-    the one shared store.
-    A store of other settings is refused untouched. Returns a summary: chunks computed and
-    skipped, failures by status name, wall time and time spent writing the store (s), and
-    trajectories computed per second of the chunk loop.
+    process's devices, sharded along a 1-D mesh (the last call padded); adaptive solves,
+    which do not trace under `shard_map`, run their chunks on one device. A store of other
+    settings is refused untouched.
+
+    **Returns:** a summary: chunks computed and skipped, failures by status name, wall time
+    and time spent writing the store (s), and trajectories computed per second.
     """
     t_start = time.perf_counter()
     index = jax.process_index() if process_index is None else process_index
@@ -125,7 +134,9 @@ def run_grid_study(
     if not 0 <= index < count:
         raise ValueError(f"process index {index} is not allowed: must be in [0, {count})")
     exists = _store.check_store(store, study)
-    mesh = Mesh(np.array(jax.local_devices()), ("batch",))
+    # Adaptive (diffrax) solves do not trace under shard_map: they run on one device.
+    devices = jax.local_devices() if can_shard(study.config) else jax.local_devices()[:1]
+    mesh = Mesh(np.array(devices), ("batch",))
     mine = np.arange(index, study.n_chunks, count)
     done = _store.done_mask(_store.open_group(store, writable=False)) if exists else None
     lowered = None

@@ -24,6 +24,7 @@ from jaxtyping import Array, ArrayLike, Bool, Float
 
 from ._analysis import lyapunov_exponent
 from ._analysis import smooth_revolution_map as _revolution_map
+from ._batching import map_in_chunks, point_function
 from ._classify import chaos_threshold, stroboscopic_period
 from ._contact import SmoothContact
 from ._grid import check_axes
@@ -51,7 +52,23 @@ class ChaoticResponseWarning(UserWarning):
 
 
 class Sensitivity(eqx.Module):
-    """A response R and its derivatives dR/dθ for the parameters θ named in `wrt`."""
+    """A response R and its derivatives dR/dθ for the parameters θ named in `wrt`.
+
+    **Fields:**
+
+    - `response`: the response's name (`RESPONSES` or `STATE_NAMES`).
+    - `wrt`: the parameters' names, n_wrt of them.
+    - `method`: `"periodic"` or `"trajectory"`, the method used.
+    - `value`: R, in the response's units, shape *batch.
+    - `parameters`: θ, in each parameter's units, shape (*batch, n_wrt).
+    - `gradient`: dR/dθ, shape (*batch, n_wrt); NaN where refused or failed.
+    - `period`: revolutions per period of the orbit (0: not periodic).
+    - `converged`: the shooting converged (periodic) / the solve stayed finite (trajectory).
+    - `max_multiplier`: largest |Floquet multiplier| (NaN for trajectory).
+    - `lyapunov`: largest Lyapunov exponent (1/s; NaN where not computed).
+    - `state`: the orbit's point at phase 0 (periodic) or the last simulated state
+      (trajectory), shape (*batch, 8) (m, m/s).
+    """
 
     response: str = eqx.field(static=True)
     wrt: tuple[str, ...] = eqx.field(static=True)
@@ -106,10 +123,19 @@ def response_value(
 ) -> Float[Array, ""]:
     """Response `response` of states `samples` equally spaced over whole revolutions.
 
-    `samples[0]` must be at phase 0 (a stroboscopic point). Responses: `mean_amplitude`
-    (mean disc radius √(z1² + y1²), m), `max_penetration` (m) and `max_normal_force` (N)
-    as smooth maxima of width `width` (default `SMOOTH_MAX_WIDTH`), or a state name
-    (`STATE_NAMES`) for that stroboscopic component.
+    **Arguments:**
+
+    - `samples`: the states, shape (n, 8) (m, m/s); `samples[0]` must be at phase 0 (a
+      stroboscopic point).
+    - `params`: the model (`RotorParams`).
+    - `response`: `mean_amplitude` (mean disc radius δr = √(z1² + y1²) of Eq. (19), m),
+      `max_penetration` (m) or `max_normal_force` (N), or a state name (`STATE_NAMES`) for
+      that stroboscopic component.
+    - `epsilon`: the smoothing width (m) of the contact law of `max_normal_force`.
+    - `width`: the width of the smooth maxima (log-sum-exp; m or N; default
+      `SMOOTH_MAX_WIDTH`).
+
+    **Returns:** R, a scalar.
     """
     if response in STATE_NAMES:
         return samples[0, STATE_NAMES.index(response)]
@@ -294,21 +320,35 @@ def sensitivity(
 ) -> Sensitivity:
     """Response `response` at speed `omega` (rad/s) and its exact derivatives w.r.t. `wrt`.
 
-    `wrt` names `RotorParams` fields, or `"E_coating"` for E1 = E2 (Pa). `response` is one of
-    `RESPONSES` or a state name (see `response_value`). The smooth contact of width `epsilon`
-    (m) and fixed-step RK4 (`steps_per_rev`) are used throughout.
+    **Arguments:**
 
-    The motion is first simulated from `y0` (default rest) for `n_transient` + `n_record`
-    revolutions. `method`:
+    - `params`: the model (`RotorParams`); `omega`: rotational speed (rad/s), a scalar.
+    - `response`: one of `RESPONSES` or a state name (see `response_value`).
+    - `wrt`: `RotorParams` numeric fields, or `"E_coating"` for E1 = E2 (Pa).
+    - `method`: see below.
+    - `y0`: the starting state, shape (8,) (m, m/s); default rest.
+    - `period`: the orbit's revolutions (`"periodic"`; default: the detected period, else 1).
+    - `n_transient`, `n_record`: revolutions simulated before and in the window
+      (`n_record` >= 2).
+    - `steps_per_rev`: fixed RK4 steps per revolution.
+    - `epsilon`: the smoothing width (m) of the contact law, used throughout.
+    - `width`: the smooth maxima's width (see `response_value`).
+    - `n_lyapunov`: revolutions of the chaos test (`"trajectory"`).
+    - `rtol`, `atol`, `max_steps`: the Newton shooting's tolerances and steps.
+
+    **Returns:** a `Sensitivity`.
+
+    The motion is first simulated from `y0` by fixed-step RK4 of the smoothed law for
+    `n_transient` + `n_record` revolutions (a `RuntimeError` if it diverges). `method`:
 
     - `"periodic"`: Newton shooting from the last stroboscopic point for a fixed point of
-      the `period`-revolution map (default: the detected period, else 1), then the implicit
-      function theorem. R is taken over one period of the orbit. Warns if the shooting fails
-      (NaN gradient) or finds an unstable orbit (not what a simulation would show).
-    - `"trajectory"`: forward mode through the smooth solve from `y0`; R over the `n_record`
-      recorded revolutions. If the Lyapunov exponent (over `n_lyapunov` revolutions) exceeds
-      its finite-time resolution the response is chaotic: a `ChaoticResponseWarning` is
-      issued and the gradient is NaN (the value is still returned).
+      the `period`-revolution map, then the implicit function theorem. R is taken over one
+      period of the orbit. Warns if the shooting fails (NaN gradient) or finds an unstable
+      orbit (not what a simulation would show).
+    - `"trajectory"`: forward mode (`jax.jacfwd`) through the smooth solve from `y0`; R over
+      the `n_record` recorded revolutions. If the Lyapunov exponent exceeds
+      `chaos_threshold` the response is chaotic: a `ChaoticResponseWarning` is issued and
+      the gradient is NaN (the value is still returned).
     - `"auto"` (default): `periodic` where the simulated response is periodic, else
       `trajectory`.
     """
@@ -404,15 +444,27 @@ def sensitivity_map(
     rtol: float = 1e-12,
     atol: float = 1e-15,
     max_steps: int = 50,
+    chunk_size: int | None = None,
 ) -> xr.Dataset:
     """`periodic` sensitivities over the Cartesian grid `axes` (as in `rotorjax.grid`), vmapped.
 
-    Each point is simulated from `y0` (default rest), then shot for a period-`period` orbit
-    from its last stroboscopic point. Returns an `xarray.Dataset` with `value`, `d_<name>`
-    and `dlog_<name>` for each name in `wrt`, `converged`, `max_multiplier`, `stable` and
+    **Arguments:**
+
+    - `params`: the model (`RotorParams`).
+    - `axes`: names to 1-D values, as `rotorjax.grid` (`omega` in rad/s required).
+    - `response`, `wrt`, `y0`, `n_transient`, `n_record`, `steps_per_rev`, `epsilon`,
+      `width`, `rtol`, `atol`, `max_steps`: as `sensitivity`.
+    - `period`: the orbit's revolutions, the same at every point.
+    - `chunk_size`: points per device and call (default 64), over every local device.
+
+    **Returns:** an `xarray.Dataset` with one dimension per axis: `value`, `d_<name>` and
+    `dlog_<name>` for each name in `wrt`, `converged`, `max_multiplier`, `stable` and
     `settled` (the simulation itself had reached the orbit: its stroboscopic samples repeat
-    with the period). Where the shooting fails the derivatives are NaN; other points are
-    unaffected.
+    with the period).
+
+    Each point is simulated from `y0` (default rest), then shot for a period-`period` orbit
+    from its last stroboscopic point. Where the shooting fails the derivatives are NaN;
+    other points are unaffected.
     """
     wrt = _check_wrt(params, wrt)
     _check_response(response)
@@ -431,8 +483,10 @@ def sensitivity_map(
     opts = _Options(wrt, response, period, steps_per_rev, n_transient, n_record, max_steps,
                     rtol, atol, jnp.asarray(epsilon, dtype=float),
                     None if width is None else jnp.asarray(width, dtype=float))  # fmt: skip
-    out = _map_points(batched, omegas, y0, opts)
-    r, gradient, theta, converged, max_multiplier, settled = (np.asarray(x) for x in out)
+    point = point_function(_map_point)
+    # Shooting (optimistix) does not trace under shard_map: the chunks run on one device.
+    out = map_in_chunks(point, (y0, opts), (batched, omegas), chunk_size=chunk_size, shard=False)
+    r, gradient, theta, converged, max_multiplier, settled = out
     grid_shape = lambda x: x.reshape(shape + x.shape[1:])  # noqa: E731
     data = {
         "value": (names, grid_shape(r)),
@@ -450,15 +504,12 @@ def sensitivity_map(
     return ds
 
 
-@eqx.filter_jit
-def _map_points(params, omegas, y0, opts):
-    def point(p, omega):
-        poincare = _stroboscopic_points(p, omega, y0, opts)
-        settled = stroboscopic_period(poincare, max_period=opts.period) == opts.period
-        r, gradient, theta, _, converged, max_multiplier = _periodic_point(
-            p, omega, poincare[-1], opts
-        )
-        gradient = jnp.where(converged, gradient, jnp.nan)
-        return r, gradient, theta, converged, max_multiplier, settled
-
-    return jax.vmap(point)(params, omegas)
+def _map_point(shared, batched):
+    """One point of `sensitivity_map`: simulate, then shoot and differentiate."""
+    y0, opts = shared
+    p, omega = batched
+    poincare = _stroboscopic_points(p, omega, y0, opts)
+    settled = stroboscopic_period(poincare, max_period=opts.period) == opts.period
+    r, gradient, theta, _, converged, max_multiplier = _periodic_point(p, omega, poincare[-1], opts)
+    gradient = jnp.where(converged, gradient, jnp.nan)
+    return r, gradient, theta, converged, max_multiplier, settled

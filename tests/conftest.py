@@ -8,6 +8,10 @@ os.environ.setdefault(
     "JAX_COMPILATION_CACHE_DIR", str(Path(tempfile.gettempdir()) / "rotorjax-tests-xla-cache")
 )
 
+# The two pytest-xdist workers already use both cores: one host device each. The tests of
+# results on 1 and 2 devices run their own processes (tests/test_devices.py).
+os.environ.setdefault("ROTORJAX_HOST_DEVICES", "1")
+
 import jax
 
 jax.config.update("jax_enable_x64", True)

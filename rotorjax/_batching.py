@@ -1,0 +1,105 @@
+"""Batched entry points over every local device: fixed-size chunks, sharded along a 1-D mesh.
+
+Each compiled call runs `chunk` points on each device: the batch of n_devices × chunk points
+is sharded along the mesh, and every device runs the same one-device program on its chunk.
+A point's result therefore does not depend on the number of devices, to the last bit, and
+one compiled program serves the whole batch (the last call is padded with its last point,
+and the padding dropped).
+"""
+
+from functools import partial
+
+import equinox as eqx
+import jax
+import numpy as np
+from jax.sharding import Mesh, NamedSharding, PartitionSpec
+
+#: Points per device and call, by default.
+DEFAULT_CHUNK = 64
+
+
+def local_mesh() -> Mesh:
+    """A 1-D mesh ("batch") of this process's devices."""
+    return Mesh(np.array(jax.local_devices()), ("batch",))
+
+
+@eqx.filter_jit
+def _sharded_call(point, mesh, shared, batched):
+    def per_device(shared, batched):
+        return jax.vmap(point, in_axes=(None, 0))(shared, batched)
+
+    # check_vma off: the solvers' loops start from constants not marked per-device.
+    run = jax.shard_map(per_device, mesh=mesh, in_specs=(PartitionSpec(), PartitionSpec("batch")),
+                        out_specs=PartitionSpec("batch"), check_vma=False)  # fmt: skip
+    return run(shared, batched)
+
+
+@eqx.filter_jit
+def _one_device_call(point, shared, batched):
+    return jax.vmap(point, in_axes=(None, 0))(shared, batched)
+
+
+def map_in_chunks(
+    point, shared, batched, *, chunk_size: int | None = None, progress=None, shard: bool = True
+):
+    """`vmap(point, in_axes=(None, 0))(shared, batched)`, run in chunks over every local device.
+
+    **Arguments:**
+
+    - `point`: point(shared, one_point) -> a pytree of arrays; a hashable function (it is
+      part of the compiled program's key), pure and traceable.
+    - `shared`: a pytree used by every point (e.g. `RotorParams`), replicated.
+    - `batched`: a pytree of arrays with a leading batch axis of size n.
+    - `chunk_size`: points per device and call (default `DEFAULT_CHUNK`, at most n).
+    - `progress`: a callable given the number of points finished after each call, or None.
+    - `shard`: shard over the devices. Programs with diffrax events or optimistix solves
+      inside do not trace under `jax.shard_map` (JAX 0.10: equinox's closure conversion
+      rejects the per-device arguments), so their callers pass False: the chunks then run
+      one after another on the default device, with the same chunk size, so the results
+      still do not depend on the number of devices.
+
+    **Returns:** the outputs as NumPy arrays with the leading batch axis n.
+    """
+    leaves = jax.tree_util.tree_leaves(batched)
+    total = int(leaves[0].shape[0])
+    chunk = min(chunk_size or DEFAULT_CHUNK, total)
+    mesh = local_mesh() if shard else Mesh(np.array(jax.local_devices()[:1]), ("batch",))
+    per_call = mesh.size * chunk
+    n_calls = -(-total // per_call)
+    index = np.minimum(np.arange(n_calls * per_call), total - 1)  # pad with the last point
+    host = jax.tree_util.tree_map(np.asarray, batched)
+    sharding = NamedSharding(mesh, PartitionSpec("batch"))
+    shared = jax.device_put(shared, NamedSharding(mesh, PartitionSpec()))
+    results, done = [], 0
+    for k in range(n_calls):
+        rows = index[k * per_call : (k + 1) * per_call]
+        inputs = jax.device_put(jax.tree_util.tree_map(lambda x, r=rows: x[r], host), sharding)
+        if shard:
+            out = _sharded_call(point, mesh, shared, inputs)
+        else:
+            out = _one_device_call(point, shared, inputs)
+        results.append(jax.tree_util.tree_map(np.asarray, out))
+        done = min(total, done + per_call)
+        if progress is not None:
+            progress(done)
+    return jax.tree_util.tree_map(lambda *xs: np.concatenate(xs)[:total], *results)
+
+
+def can_shard(cfg) -> bool:
+    """Whether solves of `SolverConfig` `cfg` can run under `jax.shard_map`: fixed-step
+    schemes can; diffrax's adaptive solves (and their events) cannot."""
+    return not cfg.is_adaptive
+
+
+def point_function(fn, **static):
+    """`partial(fn, **static)`, hashable by `fn` and the static values (so that equal
+    settings share one compiled program)."""
+    return _Point(fn, tuple(sorted(static.items())))
+
+
+class _Point(eqx.Module):
+    fn: object = eqx.field(static=True)
+    static: tuple = eqx.field(static=True)
+
+    def __call__(self, shared, batched):
+        return partial(self.fn, **dict(self.static))(shared, batched)

@@ -1,0 +1,92 @@
+"""How rotorjax sets JAX up before it starts: every CPU core as a host device, and the
+command line's persistent compilation cache.
+
+Nothing here changes JAX once its backend has started, and the user's own settings win:
+an `XLA_FLAGS` that already sets `--xla_force_host_platform_device_count`, a
+`JAX_COMPILATION_CACHE_DIR`, or the variables below.
+"""
+
+import os
+import sys
+from pathlib import Path
+
+#: `auto` (default: one host device per core), a number of devices, or `off`.
+ENV_HOST_DEVICES = "ROTORJAX_HOST_DEVICES"
+#: The command line's compilation cache folder, or `off`.
+ENV_CACHE_DIR = "ROTORJAX_CACHE_DIR"
+_DEVICE_FLAG = "--xla_force_host_platform_device_count"
+_OFF = ("0", "off", "no", "false", "none")
+
+
+def host_device_count(environ=os.environ) -> int | None:
+    """The host devices `ROTORJAX_HOST_DEVICES` asks for (None: leave JAX alone)."""
+    value = environ.get(ENV_HOST_DEVICES, "auto").strip().lower()
+    if value in ("", "auto"):
+        return os.cpu_count() or 1
+    if value in _OFF:
+        return None
+    try:
+        count = int(value)
+    except ValueError:
+        count = 0
+    if count < 1:
+        raise ValueError(
+            f"{ENV_HOST_DEVICES} = {value!r} is not allowed: must be 'auto', 'off' or an "
+            "integer >= 1"
+        )
+    return count
+
+
+def backend_started() -> bool:
+    """Whether JAX's backend has started (then nothing may be changed)."""
+    if "jax" not in sys.modules:
+        return False
+    try:
+        from jax._src import xla_bridge
+
+        return bool(xla_bridge.backends_are_initialized())
+    except (ImportError, AttributeError):  # pragma: no cover - cannot tell: change nothing
+        return True
+
+
+def use_all_cores(environ=os.environ) -> int | None:
+    """Expose every CPU core as a JAX host device, so that rotorjax's batched entry points
+    shard over them; a GPU is unaffected. Sets `XLA_FLAGS` before JAX's backend starts,
+    unless the user's `XLA_FLAGS` already sets the device count or `ROTORJAX_HOST_DEVICES`
+    says otherwise. Returns the count it set, or None."""
+    if _DEVICE_FLAG in environ.get("XLA_FLAGS", "") or backend_started():
+        return None
+    count = host_device_count(environ)
+    if count is None or count == 1:
+        return None
+    environ["XLA_FLAGS"] = f"{environ.get('XLA_FLAGS', '')} {_DEVICE_FLAG}={count}".strip()
+    return count
+
+
+def default_cache_dir(environ=os.environ) -> Path:
+    """The per-user cache folder: $XDG_CACHE_HOME/rotorjax/xla, else ~/.cache/rotorjax/xla."""
+    base = environ.get("XDG_CACHE_HOME") or str(Path.home() / ".cache")
+    return Path(base) / "rotorjax" / "xla"
+
+
+def cache_dir(flag: str | None, disabled: bool, environ=os.environ) -> Path | None:
+    """The command line's compilation cache folder: `--no-cache` or
+    `ROTORJAX_CACHE_DIR=off` turn it off; `--cache-dir`, then `ROTORJAX_CACHE_DIR`, then
+    `JAX_COMPILATION_CACHE_DIR` move it; else `default_cache_dir`."""
+    if disabled:
+        return None
+    value = flag or environ.get(ENV_CACHE_DIR) or environ.get("JAX_COMPILATION_CACHE_DIR")
+    if value is not None and value.strip().lower() in _OFF:
+        return None
+    return Path(value) if value else default_cache_dir(environ)
+
+
+def use_compilation_cache(folder: Path | None) -> None:
+    """Point JAX's persistent compilation cache at `folder` (before anything compiles)."""
+    if folder is None:
+        return
+    import jax
+
+    folder.mkdir(parents=True, exist_ok=True)
+    jax.config.update("jax_compilation_cache_dir", str(folder))
+    jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.5)

@@ -1,0 +1,116 @@
+"""Every core by default, the same results on any number of devices, and the command line's
+warm start from its persistent compilation cache."""
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import jax
+import pytest
+
+import rotorjax as rj
+from rotorjax._platform import cache_dir, host_device_count, use_all_cores
+
+ROOT = Path(__file__).parent.parent
+
+#: Results of `bifurcation` (sharded fixed steps, exponents included), `grid` (sharded) and
+#: an event-located exact `grid` (chunks on one device), as hex floats.
+SCRIPT = """
+import json, sys
+import jax, numpy as np
+import rotorjax as rj
+hexes = lambda a: [float(v).hex() for v in np.asarray(a).ravel()]
+ds = rj.bifurcation(rj.RotorParams(), np.linspace(100, 200, 5), n_transient=10, n_record=4,
+                    samples_per_rev=64, n_lyapunov=5, batch_size=2)
+smooth = rj.grid(rj.RotorParams(), {"omega": [120.0, 140.0, 160.0], "k_s": [2e7, 3e7]},
+                 n_transient=5, n_record=2, samples_per_rev=64, chunk_size=2)
+exact = rj.grid(rj.RotorParams(), {"omega": [140.0, 150.0, 160.0]}, contact="exact",
+                n_transient=3, n_record=2, samples_per_rev=16, chunk_size=1)
+print(json.dumps({"devices": len(jax.devices()),
+                  "bifurcation": hexes(ds.poincare) + hexes(ds.lyapunov) + hexes(ds.motion),
+                  "grid": hexes(smooth.poincare) + hexes(smooth.max_penetration),
+                  "exact_grid": hexes(exact.poincare)}))
+"""
+
+
+def _run(devices):
+    env = {**os.environ, "ROTORJAX_HOST_DEVICES": str(devices), "JAX_PLATFORMS": "cpu"}
+    env.pop("XLA_FLAGS", None)
+    out = subprocess.run([sys.executable, "-c", SCRIPT], capture_output=True, text=True,
+                         env=env, check=True, cwd=ROOT)  # fmt: skip
+    return json.loads(out.stdout.strip().splitlines()[-1])
+
+
+@pytest.fixture(scope="module")
+def one_and_two():
+    return _run(1), _run(2)
+
+
+def test_the_library_uses_the_devices_it_was_given(one_and_two):
+    one, two = one_and_two
+    assert (one["devices"], two["devices"]) == (1, 2)
+
+
+@pytest.mark.parametrize("result", ["bifurcation", "grid", "exact_grid"])
+def test_results_do_not_depend_on_the_number_of_devices(one_and_two, result):
+    one, two = one_and_two
+    assert one[result] == two[result]  # to the last bit
+
+
+def test_host_device_count_follows_the_variable():
+    assert host_device_count({}) == (os.cpu_count() or 1)
+    assert host_device_count({"ROTORJAX_HOST_DEVICES": "off"}) is None
+    assert host_device_count({"ROTORJAX_HOST_DEVICES": "3"}) == 3
+    with pytest.raises(ValueError, match="ROTORJAX_HOST_DEVICES = 'many'"):
+        host_device_count({"ROTORJAX_HOST_DEVICES": "many"})
+
+
+def test_a_users_xla_flags_win_and_a_started_backend_is_left_alone():
+    flags = {"XLA_FLAGS": "--xla_force_host_platform_device_count=5"}
+    assert use_all_cores(flags) is None and flags["XLA_FLAGS"].endswith("=5")
+    jax.devices()  # JAX's backend starts
+    environ = {"ROTORJAX_HOST_DEVICES": "4"}
+    assert use_all_cores(environ) is None and "XLA_FLAGS" not in environ
+
+
+def test_cache_folder_follows_flag_then_variables():
+    home = {"XDG_CACHE_HOME": "/c"}
+    assert cache_dir(None, False, home) == Path("/c/rotorjax/xla")
+    assert cache_dir("/d", False, {"ROTORJAX_CACHE_DIR": "/e"}) == Path("/d")
+    assert cache_dir(None, False, {"ROTORJAX_CACHE_DIR": "/e"}) == Path("/e")
+    assert cache_dir(None, False, {"ROTORJAX_CACHE_DIR": "off"}) is None
+    assert cache_dir("/d", True, {}) is None
+
+
+def test_cli_writes_its_compilation_cache_and_reads_it_on_a_second_run(tmp_path):
+    cache = tmp_path / "cache"
+    cmd = [sys.executable, "-m", "rotorjax", "--cache-dir", str(cache), "simulate",
+           "--omega", "123.4", "--n-transient", "3", "--n-record", "2", "--samples-per-rev",
+           "48", "--n-lyapunov", "3", "--json"]  # fmt: skip
+    env = {**os.environ, "JAX_LOG_COMPILES": "1"}
+    first = subprocess.run(cmd, capture_output=True, text=True, env=env, check=True)
+    written = sorted(p.name for p in cache.iterdir())
+    assert any("run_simulation" in name for name in written)
+    assert "cache hit for 'jit_run_simulation'" not in first.stderr
+    second = subprocess.run(cmd, capture_output=True, text=True, env=env, check=True)
+    assert "cache hit for 'jit_run_simulation'" in second.stderr
+    assert sorted(p.name for p in cache.iterdir()) == written  # nothing new to write
+    assert json.loads(second.stdout) == json.loads(first.stdout)
+
+
+def test_cli_without_cache_writes_nothing(tmp_path):
+    cache = tmp_path / "cache"
+    cmd = [sys.executable, "-m", "rotorjax", "--cache-dir", str(cache), "--no-cache", "info"]
+    subprocess.run(cmd, capture_output=True, text=True, check=True)
+    assert not cache.exists()
+
+
+def test_importing_rotorjax_compiles_nothing_and_leaves_the_backend_unstarted():
+    code = ("import rotorjax\nfrom jax._src import xla_bridge\n"
+            "print(xla_bridge.backends_are_initialized())")  # fmt: skip
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True,
+                         env={**os.environ, "JAX_LOG_COMPILES": "1"})  # fmt: skip
+    assert out.stdout.strip() == "False" and "Compiling" not in out.stderr
+    assert rj.__version__ != "0+unknown"
