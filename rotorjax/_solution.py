@@ -60,16 +60,20 @@ class Solution(eqx.Module):
     **Fields:**
 
     - `omega`: rotational speed (rad/s).
-    - `ts`: sample times over the recorded window (s), `n_record · samples_per_rev` of them.
-    - `ys`: the states at `ts`.
-    - `poincare`: the states at t = kT over the recorded window (T = 2π/ω).
-    - `transient_poincare`: the states at t = kT for k < n_transient.
-    - `y_final`: the state at the end of the recorded window.
+    - `ts`: sample times over the recorded window (s), shape (n_samples,) with
+      n_samples = n_record · samples_per_rev.
+    - `ys`: the states at `ts`, shape (n_samples, 8).
+    - `poincare`: the states at t = kT over the recorded window (T = 2π/ω), shape
+      (n_record, 8).
+    - `transient_poincare`: the states at t = kT for k < n_transient, shape (n_transient, 8).
+    - `y_final`: the state at the end of the recorded window, shape (8,).
     - `contact_fraction`: the share of the recorded window in contact (p > 0).
     - `max_penetration`: the largest p over the recorded window (m).
-    - `max_normal_force`: F_N at that penetration (N).
+    - `max_normal_force`: F_N at that penetration, by the solve's contact law (N).
     - `n_contact_changes`: contact onsets plus losses in the recorded window.
     - `first_contact_time`: the first onset from t = 0 (s; inf when there is none).
+    - `n_solves`: adaptive solves (`diffrax.diffeqsolve` calls) from t = 0; 0 for fixed
+      steps. The event-located exact path makes one per contact segment.
     - `status`: a code of `STATUS_NAMES` (0 is success).
     """
 
@@ -84,6 +88,7 @@ class Solution(eqx.Module):
     max_normal_force: Float[Array, "*batch"]
     n_contact_changes: Int[Array, "*batch"]
     first_contact_time: Float[Array, "*batch"]
+    n_solves: Int[Array, "*batch"]
     status: Int[Array, "*batch"]
 
     @property

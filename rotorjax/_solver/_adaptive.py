@@ -67,9 +67,10 @@ class AdaptiveSmooth(AbstractScheme):
         ys = sol.ys[:-1]
         window = _saved_point_stats(ts, ys, ys, coeffs, sol.result)
         window = eqx.tree_at(
-            lambda s: (s.first_contact, s.status), window,
+            lambda s: (s.first_contact, s.status, s.n_solves), window,
             (jnp.where(jnp.isinf(stats.first_contact), window.first_contact,
-                       stats.first_contact), jnp.maximum(stats.status, window.status)),
+                       stats.first_contact), jnp.maximum(stats.status, window.status),
+             stats.n_solves + 1),
         )  # fmt: skip
         return _record(ts, ys, sol.ys[-1], window, coeffs)
 
@@ -98,4 +99,5 @@ def _saved_point_stats(t_all, y_all, ys_window, coeffs, result):
         in_contact=in_contact[-1],
         first_contact=first,
         status=status_from_diffrax(result),
+        n_solves=jnp.asarray(1),
     )

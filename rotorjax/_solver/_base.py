@@ -25,6 +25,7 @@ class Stats(eqx.Module):
     in_contact: Array
     first_contact: Array  # first onset from t = 0, s (inf: none)
     status: Array
+    n_solves: Array  # adaptive solves (diffeqsolve calls) from t = 0
 
     @classmethod
     def start(cls, p0):
@@ -35,6 +36,7 @@ class Stats(eqx.Module):
             in_contact=p0 > 0,
             first_contact=jnp.where(p0 > 0, 0.0, jnp.inf),
             status=jnp.asarray(SUCCESS),
+            n_solves=jnp.asarray(0),
         )
 
     def reset_window(self):
@@ -64,6 +66,7 @@ class Stats(eqx.Module):
             in_contact=new_in,
             first_contact=first,
             status=jnp.where(finite, self.status, NONFINITE),
+            n_solves=self.n_solves,
         )
 
 
