@@ -41,14 +41,16 @@ def test_simulate_under_vmap_equals_single_runs(path):
     settings = {**SOLVER_PATHS[path], **SHORT}
     # Fixed steps agree to rounding. Adaptive steps are chosen from error estimates that
     # vectorized code rounds differently in the last bits, so a batch and a single run
-    # take different steps and agree to the solve's tolerance (rtol 1e-10), not to rounding.
-    rtol = 1e-9 if rj.SolverConfig(**settings).is_adaptive else 1e-12
+    # take different steps and agree to the solve's tolerance (rtol 1e-10, atol 1e-13 m),
+    # not to rounding.
+    adaptive = rj.SolverConfig(**settings).is_adaptive
+    rtol, atol = (1e-9, 1e-12) if adaptive else (1e-12, 1e-18)
     params = rj.RotorParams()
     omegas = jnp.array([138.0, 142.0])
     batch = jax.vmap(lambda w: rj.simulate(params, w, y0=Y0, **settings))(omegas)
     for i, omega in enumerate(omegas):
         single = rj.simulate(params, omega, y0=Y0, **settings)
-        np.testing.assert_allclose(batch.poincare[i], single.poincare, rtol=rtol, atol=1e-18)
+        np.testing.assert_allclose(batch.poincare[i], single.poincare, rtol=rtol, atol=atol)
         assert int(batch.n_contact_changes[i]) == int(single.n_contact_changes)
         assert float(single.max_penetration) > 0  # it rubs
 

@@ -7,7 +7,7 @@ import jax.numpy as jnp
 
 from .._contact import SmoothContact
 from .._solution import status_from_diffrax
-from .._vector_field import coefficient_field, contact_law, penetration
+from .._vector_field import coefficient_field, penetration
 from ._base import AbstractScheme, Record, Stats, Transient, record_times
 
 
@@ -18,13 +18,6 @@ class AdaptiveSmooth(AbstractScheme):
     transient, `samples_per_rev` per revolution in the recorded window."""
 
     contact: SmoothContact
-
-    @property
-    def contact_name(self):
-        return "smooth"
-
-    def normal_force_law(self, coeffs):
-        return contact_law(coeffs, self.contact)
 
     def _solve(self, coeffs, omega, y0, t0, t1, save_ts, cfg):
         period = 2 * jnp.pi / omega

@@ -11,8 +11,9 @@ import equinox as eqx
 import jax.numpy as jnp
 from jaxtyping import Array, Float
 
+from .._contact import AbstractContact, ContactLaw, SmoothContact
 from .._solution import NONFINITE, SUCCESS
-from .._vector_field import Coefficients
+from .._vector_field import Coefficients, contact_law
 from ._config import SolverConfig
 
 
@@ -99,9 +100,9 @@ def record_times(period, cfg: SolverConfig):
 class AbstractScheme(eqx.Module):
     """A way of integrating Eq. (26): the transient, then the recorded window.
 
-    Subclasses implement `transient` and `record`; `run` does one then the other and may
-    be overridden by a scheme that solves both in one go. `contact_name` says which
-    contact law the scheme integrates (`"smooth"` or `"exact"`).
+    Subclasses give the `contact` law they integrate and implement `transient` and
+    `record`; `run` does one then the other and may be overridden by a scheme that solves
+    both in one go.
     """
 
     @abc.abstractmethod
@@ -116,14 +117,16 @@ class AbstractScheme(eqx.Module):
     ) -> Record:
         """Integrate the recorded window from `y` at t = n_transient T."""
 
+    contact: eqx.AbstractVar[AbstractContact]
+
     @property
-    @abc.abstractmethod
     def contact_name(self) -> str:
         """`"smooth"` or `"exact"`: the contact law this scheme integrates."""
+        return "smooth" if isinstance(self.contact, SmoothContact) else "exact"
 
-    @abc.abstractmethod
-    def normal_force_law(self, coeffs: Coefficients):
+    def normal_force_law(self, coeffs: Coefficients) -> ContactLaw:
         """F_N(p) as integrated, for the reported `max_normal_force`."""
+        return contact_law(coeffs, self.contact)
 
     def run(self, coeffs: Coefficients, omega: Array, y0: Array, cfg: SolverConfig):
         """(transient, record): both parts, one after the other."""

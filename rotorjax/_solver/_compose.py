@@ -11,11 +11,9 @@ class TransientThenRecord(AbstractScheme):
     record_scheme: AbstractScheme
 
     @property
-    def contact_name(self):
-        return self.record_scheme.contact_name
-
-    def normal_force_law(self, coeffs):
-        return self.record_scheme.normal_force_law(coeffs)
+    def contact(self):
+        """The recorded window's contact law (what the diagnostics report)."""
+        return self.record_scheme.contact
 
     def transient(self, coeffs, omega, y0, cfg):
         return self.transient_scheme.transient(coeffs, omega, y0, cfg)

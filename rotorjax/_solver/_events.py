@@ -9,7 +9,7 @@ from jaxtyping import Array
 
 from .._contact import ExactContact
 from .._solution import NONFINITE, SUCCESS, TOO_MANY_EVENTS, status_from_diffrax
-from .._vector_field import coefficient_field, contact_law, penetration
+from .._vector_field import coefficient_field, penetration
 from ._base import AbstractScheme, Record, Stats, Transient, record_times
 
 
@@ -39,13 +39,6 @@ class EventExact(AbstractScheme):
     """
 
     contact: ExactContact = ExactContact()
-
-    @property
-    def contact_name(self):
-        return "exact"
-
-    def normal_force_law(self, coeffs):
-        return contact_law(coeffs, self.contact)
 
     def _window(self, coeffs, omega, cfg, t0, t_end, y0, stats, save_ts, n_rev, record):
         """Integrate [t0, t_end] from y0: (the states at `save_ts`, the final segment state).

@@ -83,13 +83,6 @@ class LocatedExact(AbstractFixedStep):
 
     contact: ExactContact = ExactContact()
 
-    @property
-    def contact_name(self):
-        return "exact"
-
-    def normal_force_law(self, coeffs):
-        return contact_law(coeffs, self.contact)
-
     def stepper(self, coeffs, omega, steps_per_rev, cfg):
         step, dt = located_stepper(coeffs, omega, contact_law(coeffs, self.contact), steps_per_rev)
 

@@ -48,13 +48,6 @@ class PaperRK4(AbstractFixedStep):
 
     contact: ExactContact = ExactContact()
 
-    @property
-    def contact_name(self):
-        return "exact"
-
-    def normal_force_law(self, coeffs):
-        return contact_law(coeffs, self.contact)
-
     def stepper(self, coeffs, omega, steps_per_rev, cfg):
         law = contact_law(coeffs, self.contact)
         rk4_step, dt = rk4_stepper(coeffs, omega, law, steps_per_rev)

@@ -11,7 +11,7 @@ import abc
 import jax
 import jax.numpy as jnp
 
-from .._contact import AbstractContact, SmoothContact
+from .._contact import AbstractContact
 from .._vector_field import Coefficients, contact_law, field_components, penetration
 from ._base import AbstractScheme, Record, Stats, Transient
 from ._config import SolverConfig
@@ -171,13 +171,6 @@ class FixedRK4(AbstractFixedStep):
     (or of any `contact`: with the exact law it does not locate the contact changes)."""
 
     contact: AbstractContact
-
-    @property
-    def contact_name(self):
-        return "smooth" if isinstance(self.contact, SmoothContact) else "exact"
-
-    def normal_force_law(self, coeffs):
-        return contact_law(coeffs, self.contact)
 
     def stepper(self, coeffs, omega, steps_per_rev, cfg):
         step, dt = rk4_stepper(coeffs, omega, contact_law(coeffs, self.contact), steps_per_rev)
