@@ -1,4 +1,4 @@
-"""rotorjax benchmarks: python -m benchmarks [--quick | --w9 | --gpu] [--out FILE] [--table FILE].
+"""rotorjax benchmarks: python -m benchmarks [--quick | --w9 | --events | --gpu] [--out FILE] [--table FILE].
 
 Every measurement runs in a fresh process (so compile time and peak memory are its own);
 speeds are compared as ratios within this one run. See BENCHMARKS.md.
@@ -42,6 +42,13 @@ GPU_PLAN = [
 ]
 #: The W9 rows alone, to compare the engine before and after a change.
 W9_PLAN = [i for i in FULL_PLAN if i[0] == "W9" and i[1] in ("smooth", "numba", "exact")]
+#: The event-located exact path against numba, W1 in full and W9 on 41 of its speeds.
+EVENT_PLAN = [
+    ("W1", "exact-adaptive", 1, None, 3),
+    ("W1", "numba", 1, None, 3),
+    ("W9", "exact-adaptive", 2, 41, 1),
+    ("W9", "numba", 1, None, 1),
+]
 QUICK_PLAN = [
     ("W9", "smooth", 1, 9, 1),
     ("W9", "smooth", 2, 9, 1),
@@ -101,6 +108,7 @@ def main(argv=None):
     parser = argparse.ArgumentParser(prog="python -m benchmarks")
     parser.add_argument("--quick", action="store_true", help="small subsets, one repeat (smoke)")
     parser.add_argument("--w9", action="store_true", help="the W9 smooth, exact and numba rows")
+    parser.add_argument("--events", action="store_true", help="the event path against numba")
     parser.add_argument("--gpu", action="store_true", help="W9 and Wgrid on the default device")
     parser.add_argument("--out", default="benchmarks/results/latest.json")
     parser.add_argument("--table", metavar="FILE", help="print the table of a results file")
@@ -109,7 +117,8 @@ def main(argv=None):
         report = json.loads(Path(args.table).read_text())
         print(_table(report["results"], _numba_times(report["results"]), report["machine"]))
         return
-    plan = QUICK_PLAN if args.quick else W9_PLAN if args.w9 else GPU_PLAN if args.gpu else FULL_PLAN
+    plans = {"quick": QUICK_PLAN, "w9": W9_PLAN, "events": EVENT_PLAN, "gpu": GPU_PLAN}
+    plan = next((plans[k] for k in plans if getattr(args, k)), FULL_PLAN)
     results = []
     for item in plan:
         print(f"running {item} ...", file=sys.stderr, flush=True)
