@@ -1,4 +1,5 @@
-"""rotorjax benchmarks: python -m benchmarks [--quick | --w9 | --events | --gpu] [--out FILE] [--table FILE].
+"""rotorjax benchmarks: python -m benchmarks [--quick | --w9 | --events | --gpu] [--out FILE]
+[--table FILE].
 
 Every measurement runs in a fresh process (so compile time and peak memory are its own);
 speeds are compared as ratios within this one run. See BENCHMARKS.md.
