@@ -1,7 +1,11 @@
 #!/usr/bin/env bash
-# W9 and Wgrid on a GPU; writes benchmarks/results/gpu.json and prints the table.
-# Needs a CUDA build of JAX: pip install -e ".[bench]" "jax[cuda12]".
+# The GPU benchmark, one prepared script (under 5 minutes): W9 smooth, W9 located exact, the
+# W9 event path and Wgrid (benchmarks/results/gpu.json), then a 10^6-trajectory grid through
+# the chunked runner (benchmarks/results/gpu_grid.json). Needs a CUDA build of JAX:
+#   pip install -e ".[bench]" "jax[cuda12]"
 set -euo pipefail
 cd "$(dirname "$0")/.."
 python -c "import jax; print(jax.devices())"
-timeout 290 python -m benchmarks --gpu --out benchmarks/results/gpu.json
+timeout 200 python -m benchmarks --gpu --out benchmarks/results/gpu.json
+timeout 90 python -m benchmarks.grid_scale --points 1000000 --devices 1 --chunk-size 65536 \
+    --repeats 1 --out benchmarks/results/gpu_grid.json

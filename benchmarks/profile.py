@@ -18,8 +18,8 @@ N_TRAJ, N_STEPS = 401, 2000
 
 
 class _NoContact(rj.AbstractContact):
-    def normal_force(self, penetration, k_h, k_c, chi):
-        return jnp.zeros_like(penetration)
+    def law(self, k_h, k_c, chi):
+        return jnp.zeros_like
 
 
 def _time(fn, *args):
