@@ -135,10 +135,9 @@ def simulate(
           Tsit5 with PID control (`adaptive=True`; `rtol`, `atol`, `max_steps` in all,
           default 1000 per revolution);
         - `"exact"`: Eq. (20) as written, every contact onset and loss located. By default
-          (`adaptive=None` or `True`) each contact segment is one Tsit5 solve with PID
-          control, ended by a `diffrax.Event` located to `root_tol` (s): at most
-          `max_events` changes per revolution and `max_steps` (default 1000 per
-          revolution) steps per segment. With
+          (`adaptive=None` or `True`) each sample interval is solved by Tsit5 with PID
+          control and the changes are `diffrax.Event`s located to `root_tol` (s), at most
+          `max_events` per interval and `max_steps` (default 4096) per segment. With
           `adaptive=False`, `steps_per_rev` fixed RK4 steps per revolution, each step that
           changes contact split at the crossing (4th order; much faster under `vmap`);
         - `"paper"`: fixed-step RK4 of the exact law with the Eq. (28)–(29) correction,

@@ -73,7 +73,8 @@ class Solution(eqx.Module):
     - `n_contact_changes`: contact onsets plus losses in the recorded window.
     - `first_contact_time`: the first onset from t = 0 (s; inf when there is none).
     - `n_solves`: adaptive solves (`diffrax.diffeqsolve` calls) from t = 0; 0 for fixed
-      steps. The event-located exact path makes one per contact segment.
+      steps. The event-located exact path makes one per sample interval plus one per
+      contact change.
     - `status`: a code of `STATUS_NAMES` (0 is success).
     """
 

@@ -23,8 +23,10 @@ CONTACT_MODES = ("smooth", "exact", "paper", "smooth_then_exact")
 #: Fewest steps per revolution of the located exact scheme (its phase rotations need
 #: ω dt ≤ π/4).
 MIN_LOCATED_STEPS = 8
-#: Steps per revolution that an adaptive solve may take, by default (`max_steps=None`).
+#: Steps per revolution that the adaptive smooth solve may take, by default.
 ADAPTIVE_STEPS_PER_REV = 1000
+#: Steps per contact segment that the event-located exact solve may take, by default.
+EVENT_SEGMENT_MAX_STEPS = 4096
 
 
 def _as_float(x):
@@ -50,10 +52,9 @@ class SolverConfig(eqx.Module):
     - `steps_per_rev`: fixed RK4 steps per revolution (None: `samples_per_rev`).
     - `contact`: `"smooth"`, `"exact"`, `"paper"` or `"smooth_then_exact"`.
     - `adaptive`: adaptive steps (None: the mode's default, see `resolved`).
-    - `max_steps`: adaptive steps allowed in one solve (None: 1000 per revolution of the
-      run; the event-located exact path solves each contact segment separately).
-    - `max_events`: contact changes allowed per revolution, on average over a window
-      (event-located exact).
+    - `max_steps`: adaptive steps allowed (None: 1000 per revolution for the adaptive
+      smooth solve, 4096 per contact segment for the event-located exact one).
+    - `max_events`: contact changes allowed per sample interval (event-located exact).
     - `paper_max_iter`: step corrections allowed per step (`"paper"`).
     - `epsilon`: smoothing width of the smoothed law (m).
     - `rtol`, `atol`: adaptive tolerances (relative; m and m/s).
@@ -69,7 +70,7 @@ class SolverConfig(eqx.Module):
     contact: str = _setting("smooth", "contact treatment")
     adaptive: bool | None = _setting(None, "adaptive steps (default: the mode's default)")
     max_steps: int | None = _setting(None, "adaptive steps allowed (default: the mode's)")
-    max_events: int = _setting(16, "contact changes allowed per revolution")
+    max_events: int = _setting(16, "contact changes allowed per sample interval")
     paper_max_iter: int = _setting(20, "step corrections allowed per step (paper)")
     epsilon: Array = _setting(DEFAULT_EPSILON, "smoothing width", static=False, units="m")
     rtol: Array = _setting(1e-10, "adaptive relative tolerance", static=False)
@@ -108,7 +109,10 @@ class SolverConfig(eqx.Module):
         adaptive = self.is_adaptive
         max_steps = self.max_steps
         if max_steps is None:
-            max_steps = ADAPTIVE_STEPS_PER_REV * (self.n_transient + self.n_record)
+            smooth_adaptive = self.contact == "smooth" and adaptive
+            n_rev = self.n_transient + self.n_record
+            per_rev = ADAPTIVE_STEPS_PER_REV * n_rev
+            max_steps = per_rev if smooth_adaptive else EVENT_SEGMENT_MAX_STEPS
         return dataclasses.replace(
             self, adaptive=adaptive, steps_per_rev=self.steps, max_steps=max_steps
         )
