@@ -39,7 +39,7 @@ FULL_PLAN = [
 GPU_PLAN = [
     ("W9", "smooth", 1, None, 3),
     ("W9", "exact", 1, None, 3),
-    ("W9", "exact-adaptive", 1, None, 1),
+    ("W9", "exact-adaptive", 1, 41, 1),
     ("Wgrid", "smooth", 1, None, 2),
 ]
 #: The W9 rows alone, to compare the engine before and after a change.

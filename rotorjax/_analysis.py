@@ -9,6 +9,7 @@ import numpy as np
 import optimistix as optx
 from jaxtyping import Array, ArrayLike, Bool, Complex, Float, Int
 
+from ._classify import N_LYAPUNOV
 from ._contact import SmoothContact
 from ._params import RotorParams
 from ._solution import Solution, status_from_optimistix
@@ -110,7 +111,7 @@ def lyapunov_exponent(
     omega: float | Float[ArrayLike, ""],
     y0: Float[ArrayLike, "8"],
     *,
-    n_rev: int = 100,
+    n_rev: int = N_LYAPUNOV,
     n_discard: int = 10,
     steps_per_rev: int = SOLVER_DEFAULTS["samples_per_rev"],
     epsilon: float | Float[ArrayLike, ""] = SOLVER_DEFAULTS["epsilon"],

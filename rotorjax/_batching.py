@@ -52,11 +52,11 @@ def map_in_chunks(
     - `batched`: a pytree of arrays with a leading batch axis of size n.
     - `chunk_size`: points per device and call (default `DEFAULT_CHUNK`, at most n).
     - `progress`: a callable given the number of points finished after each call, or None.
-    - `shard`: shard over the devices. Programs with diffrax events or optimistix solves
-      inside do not trace under `jax.shard_map` (JAX 0.10: equinox's closure conversion
-      rejects the per-device arguments), so their callers pass False: the chunks then run
-      one after another on the default device, with the same chunk size, so the results
-      still do not depend on the number of devices.
+    - `shard`: shard over the devices. Programs with diffrax events or optimistix root
+      finds inside do not trace under `jax.shard_map` (JAX 0.10: equinox's closure
+      conversion rejects the per-device arguments), so their callers pass False: the chunks
+      then run one after another on the default device, with the same chunk size, so the
+      results still do not depend on the number of devices.
 
     **Returns:** the outputs as NumPy arrays with the leading batch axis n.
     """
@@ -86,9 +86,9 @@ def map_in_chunks(
 
 
 def can_shard(cfg) -> bool:
-    """Whether solves of `SolverConfig` `cfg` can run under `jax.shard_map`: fixed-step
-    schemes can; diffrax's adaptive solves (and their events) cannot."""
-    return not cfg.is_adaptive
+    """Whether solves of `SolverConfig` `cfg` can run under `jax.shard_map`: every scheme
+    but the event-located exact one (its diffrax event's Newton does not trace there)."""
+    return not (cfg.is_adaptive and cfg.contact in ("exact", "smooth_then_exact"))
 
 
 def point_function(fn, **static):

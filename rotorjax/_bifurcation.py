@@ -10,7 +10,7 @@ import numpy as np
 import xarray as xr
 from jaxtyping import Array, ArrayLike, Float
 
-from ._batching import map_in_chunks, point_function
+from ._batching import can_shard, map_in_chunks, point_function
 from ._classify import MAX_PERIOD, N_LYAPUNOV, classify, lyapunov_scheme_name, stroboscopic_period
 from ._grid import check_axes
 from ._params import RotorParams, with_field
@@ -193,7 +193,7 @@ def bifurcation(
         if omega is None:
             raise ValueError(f"sweeping {parameter!r} needs a fixed omega (rad/s)")
         axes = {"omega": [omega], parameter: values}
-    values_np = check_axes(params, axes, rk4_steps=_rk4_steps(cfg, lyapunov))[parameter]
+    values_np = check_axes(params, axes, rk4_steps=cfg.rk4_steps_to_check(lyapunov))[parameter]
     y0s = (
         initial_states(ics, float(np.max(params.delta0))) if np.ndim(ics) == 0 else jnp.asarray(ics)
     )
@@ -223,14 +223,6 @@ def bifurcation(
     return _dataset(out, parameter, values_np, n_ics, state, continuation, settings)
 
 
-def _rk4_steps(cfg, lyapunov):
-    """Fixed RK4 steps per revolution to check for stability: the solve's, or the
-    exponent's (always fixed steps)."""
-    if cfg.fixed_rk4_steps is not None:
-        return cfg.fixed_rk4_steps
-    return cfg.steps if lyapunov else None
-
-
 def _run_batches(params, parameter, values, y0s, omega, settings, batch_size, progress):
     """The independent points in chunks of `batch_size` per device, over every device."""
     bar = None
@@ -246,8 +238,9 @@ def _run_batches(params, parameter, values, y0s, omega, settings, batch_size, pr
             (values, y0s),
             chunk_size=batch_size,
             progress=None if bar is None else lambda n: bar.update(n - bar.n),
+            shard=can_shard(settings.cfg),
         )
-    finally:  # fmt: skip
+    finally:
         if bar is not None:
             bar.close()
 

@@ -235,15 +235,14 @@ def classify(
     else:
         period = settling = jnp.zeros_like(rub)
     if lyapunov:
-        if n_samples < 2:
-            raise ValueError(
-                f"n_record = {n_samples} is not allowed for the motion type: must be >= 2"
-            )
         lam = scheme_lyapunov_exponent(
             fixed_step_scheme(cfg), params, sol.omega, sol.y_final, cfg, n_rev=n_lyapunov
         )
         threshold = chaos_threshold(sol.omega, n_lyapunov)
         motion = motion_code(jnp.where(period > 0, period, settling), lam, threshold)
+        # No motion type from one stroboscopic sample, or from an exponent that failed.
+        known = jnp.isfinite(lam) & (n_samples >= 2)
+        motion = jnp.where(known, motion, -1)
     else:
         lam = threshold = jnp.full(rub.shape, jnp.nan)
         motion = jnp.full(rub.shape, -1)

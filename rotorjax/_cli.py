@@ -96,15 +96,16 @@ def _cmd_info(args):
 
 def _cmd_simulate(args):
     from ._classify import classify, lyapunov_scheme_name
-    from ._simulate import simulate
+    from ._simulate import check_omega, check_rk4_stability, simulate
     from ._solver import SolverConfig
     from ._variables import class_name, json_key
 
     params = _params_from(args)
     settings = _solver_kwargs(args)
-    sol = simulate(params, args.omega, **settings)
     cfg = SolverConfig(**settings).resolved()
     motion = args.n_record >= 2
+    check_rk4_stability(params, check_omega(args.omega), cfg.rk4_steps_to_check(motion))
+    sol = simulate(params, args.omega, **settings)
     classes = classify(sol, params, cfg, lyapunov=motion, n_lyapunov=args.n_lyapunov)
     out = {"omega": args.omega, "beta": args.beta}
     for name in ("contact_fraction", "max_penetration", "max_normal_force"):

@@ -85,8 +85,16 @@ def use_compilation_cache(folder: Path | None) -> None:
     """Point JAX's persistent compilation cache at `folder` (before anything compiles)."""
     if folder is None:
         return
+    import warnings
+
     import jax
 
-    folder.mkdir(parents=True, exist_ok=True)
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+    except OSError as error:
+        warnings.warn(f"no compilation cache: cannot create {str(folder)!r} ({error.strerror})",
+                      RuntimeWarning, stacklevel=2)  # fmt: skip
+        return
     jax.config.update("jax_compilation_cache_dir", str(folder))
-    jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.5)
+    if "JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS" not in os.environ:  # the user's wins
+        jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.5)

@@ -119,9 +119,9 @@ def run_grid_study(
       `jax.distributed.initialize`); process i runs the chunks k with k mod count = i.
 
     Each compiled call runs one chunk of `study.chunk_size` points on each of this
-    process's devices, sharded along a 1-D mesh (the last call padded); adaptive solves,
-    which do not trace under `shard_map`, run their chunks on one device. A store of other
-    settings is refused untouched.
+    process's devices, sharded along a 1-D mesh (the last call padded); event-located
+    exact solves, which do not trace under `shard_map`, run their chunks on one device. A
+    store of other settings is refused untouched.
 
     **Returns:** a summary: chunks computed and skipped, failures by status name, wall time
     and time spent writing the store (s), and trajectories computed per second.
@@ -134,7 +134,7 @@ def run_grid_study(
     if not 0 <= index < count:
         raise ValueError(f"process index {index} is not allowed: must be in [0, {count})")
     exists = _store.check_store(store, study)
-    # Adaptive (diffrax) solves do not trace under shard_map: they run on one device.
+    # Event-located solves do not trace under shard_map: they run on one device.
     devices = jax.local_devices() if can_shard(study.config) else jax.local_devices()[:1]
     mesh = Mesh(np.array(devices), ("batch",))
     mine = np.arange(index, study.n_chunks, count)
@@ -192,13 +192,14 @@ def _lower(study, mesh):
         n_lyapunov=study.n_lyapunov,
     )  # fmt: skip
     batched = NamedSharding(mesh, PartitionSpec("batch"))
-    # shard_map: each device runs the one-device program on its own chunk. (check_vma off:
-    # the solver's scans start from constants that are not marked per-device.)
-    per_device = jax.shard_map(
-        partial(_batch, **static), mesh=mesh,
-        in_specs=(PartitionSpec(), *[PartitionSpec("batch")] * 3),
-        out_specs=PartitionSpec("batch"), check_vma=False,
-    )  # fmt: skip
+    per_device = partial(_batch, **static)
+    if can_shard(study.config):
+        # shard_map: each device runs the one-device program on its own chunk. (check_vma
+        # off: the solver's scans start from constants that are not marked per-device.)
+        per_device = jax.shard_map(
+            per_device, mesh=mesh, in_specs=(PartitionSpec(), *[PartitionSpec("batch")] * 3),
+            out_specs=PartitionSpec("batch"), check_vma=False,
+        )  # fmt: skip
     run = jax.jit(
         per_device,
         in_shardings=(NamedSharding(mesh, PartitionSpec()), batched, batched, batched),

@@ -25,7 +25,7 @@ from jaxtyping import Array, ArrayLike, Bool, Float
 from ._analysis import lyapunov_exponent
 from ._analysis import smooth_revolution_map as _revolution_map
 from ._batching import map_in_chunks, point_function
-from ._classify import chaos_threshold, stroboscopic_period
+from ._classify import N_LYAPUNOV, chaos_threshold, stroboscopic_period
 from ._contact import SmoothContact
 from ._grid import check_axes
 from ._params import NUMERIC_FIELDS, RotorParams, with_field
@@ -313,7 +313,7 @@ def sensitivity(
     steps_per_rev: int = SENSITIVITY_DEFAULTS["steps_per_rev"],
     epsilon: float = SOLVER_DEFAULTS["epsilon"],
     width: float | None = None,
-    n_lyapunov: int = 100,
+    n_lyapunov: int = N_LYAPUNOV,
     rtol: float = 1e-12,
     atol: float = 1e-15,
     max_steps: int = 50,

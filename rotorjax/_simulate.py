@@ -137,7 +137,7 @@ def simulate(
         - `"exact"`: Eq. (20) as written, every contact onset and loss located. By default
           (`adaptive=None` or `True`) each sample interval is solved by Tsit5 with PID
           control and the changes are `diffrax.Event`s located to `root_tol` (s), at most
-          `max_events` per interval and `max_steps` (default 4096) per segment. With
+          `max_events` − 1 per interval and `max_steps` (default 4096) per segment. With
           `adaptive=False`, `steps_per_rev` fixed RK4 steps per revolution, each step that
           changes contact split at the crossing (4th order; much faster under `vmap`);
         - `"paper"`: fixed-step RK4 of the exact law with the Eq. (28)–(29) correction,

@@ -14,9 +14,9 @@ from pathlib import Path
 
 import numpy as np
 
-from ._grid import SPECIAL_AXES, check_axes, param_changes
+from ._classify import N_LYAPUNOV
+from ._grid import SPECIAL_AXES, check_axes
 from ._params import NUMERIC_FIELDS, RotorParams
-from ._simulate import check_rk4_stability
 from ._solver import SOLVER_DEFAULTS, SolverConfig
 
 #: What `[outputs] keep` may list. `status` is always stored.
@@ -156,11 +156,8 @@ def _parse(text, source):
     physical = {k: v for k, v in axes.items() if k != IC_AXIS}
     cfg = SolverConfig(**solver)
     try:
-        checked = check_axes(params, physical, rk4_steps=cfg.fixed_rk4_steps)
-        if "lyapunov" in outputs and cfg.fixed_rk4_steps is None:
-            # The exponent always takes fixed steps, even after an adaptive solve.
-            grid_params = params.replace(**param_changes(checked))
-            check_rk4_stability(grid_params, checked["omega"], cfg.steps)
+        steps = cfg.rk4_steps_to_check(lyapunov="lyapunov" in outputs)
+        checked = check_axes(params, physical, rk4_steps=steps)
     except ValueError as error:
         fail(str(error))
     axes = {k: checked.get(k, v) for k, v in axes.items()}
@@ -221,7 +218,7 @@ def _outputs(table, solver, fail):
         outputs.add("lyapunov")  # the motion type needs the exponent
         if solver["n_record"] < 2:
             fail(f"outputs 'motion' needs solver.n_record >= 2, got {solver['n_record']}")
-    n_lyapunov = table.get("n_lyapunov", 100)
+    n_lyapunov = table.get("n_lyapunov", N_LYAPUNOV)
     if not _is_int(n_lyapunov) or n_lyapunov < 1:
         fail(f"outputs.n_lyapunov = {n_lyapunov!r} is not allowed: must be an integer >= 1")
     return tuple(name for name in OUTPUTS if name in outputs), n_lyapunov

@@ -133,3 +133,18 @@ def test_simulate_and_bifurcation_classify_a_point_the_same_way(capsys, tmp_path
 
 def rj_class(ds, name):
     return ds[name].attrs["flag_meanings"].split()[int(ds[name])]
+
+
+def test_simulate_refuses_too_few_steps_for_the_exponent(capsys):
+    # The event-located solve adapts its steps; the exponent after it takes 16 fixed ones.
+    argv = ["simulate", "--omega", "150", "--contact", "exact", "--samples-per-rev", "16"]
+    assert main([*argv, "--n-transient", "2", "--n-record", "2", "--json"]) == 2
+    assert "steps_per_rev = 16 is too few" in capsys.readouterr().err
+
+
+def test_an_uncreatable_cache_folder_warns_and_runs(tmp_path, capsys):
+    blocker = tmp_path / "file"
+    blocker.write_text("")
+    with pytest.warns(RuntimeWarning, match="no compilation cache"):
+        assert main(["--cache-dir", str(blocker / "cache"), "info", "--json"]) == 0
+    assert "k_eq_N_per_m" in capsys.readouterr().out

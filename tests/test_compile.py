@@ -122,3 +122,10 @@ def test_calibrate_compiles_once_for_a_new_tolerance(caplog):
     with CompileLog(caplog) as later:
         rj.calibrate(curve, params.replace(beta=0.1), gtol=2e-8)
     assert later.names == []
+
+
+def test_classify_with_one_sample_gives_an_exponent_but_no_motion():
+    cfg = SolverConfig(n_transient=5, n_record=1, samples_per_rev=64).resolved()
+    sol = rj.simulate(rj.RotorParams(), 100.0, n_transient=5, n_record=1, samples_per_rev=64)
+    classes = rj.classify(sol, rj.RotorParams(), cfg, n_lyapunov=3)
+    assert np.isfinite(float(classes.lyapunov)) and int(classes.motion) == -1

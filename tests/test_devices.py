@@ -15,8 +15,9 @@ from rotorjax._platform import cache_dir, host_device_count, use_all_cores
 
 ROOT = Path(__file__).parent.parent
 
-#: Results of `bifurcation` (sharded fixed steps, exponents included), `grid` (sharded) and
-#: an event-located exact `grid` (chunks on one device), as hex floats.
+#: Results of `bifurcation` (sharded fixed steps, exponents included), `grid` (sharded), an
+#: adaptive smooth `bifurcation` (sharded) and an event-located exact one (chunks on one
+#: device), as hex floats.
 SCRIPT = """
 import json, sys
 import jax, numpy as np
@@ -26,12 +27,16 @@ ds = rj.bifurcation(rj.RotorParams(), np.linspace(100, 200, 5), n_transient=10, 
                     samples_per_rev=64, n_lyapunov=5, batch_size=2)
 smooth = rj.grid(rj.RotorParams(), {"omega": [120.0, 140.0, 160.0], "k_s": [2e7, 3e7]},
                  n_transient=5, n_record=2, samples_per_rev=64, chunk_size=2)
-exact = rj.grid(rj.RotorParams(), {"omega": [140.0, 150.0, 160.0]}, contact="exact",
-                n_transient=3, n_record=2, samples_per_rev=16, chunk_size=1)
+adaptive = rj.bifurcation(rj.RotorParams(), [150.0, 300.0, 400.0], adaptive=True, n_transient=2,
+                          n_record=2, samples_per_rev=16, steps_per_rev=64, batch_size=1,
+                          n_lyapunov=3, max_steps=20000)
+exact = rj.bifurcation(rj.RotorParams(), [150.0, 300.0, 400.0], contact="exact", n_transient=2,
+                       n_record=2, samples_per_rev=64, batch_size=1, n_lyapunov=3)
 print(json.dumps({"devices": len(jax.devices()),
                   "bifurcation": hexes(ds.poincare) + hexes(ds.lyapunov) + hexes(ds.motion),
                   "grid": hexes(smooth.poincare) + hexes(smooth.max_penetration),
-                  "exact_grid": hexes(exact.poincare)}))
+                  "adaptive_bifurcation": hexes(adaptive.poincare) + hexes(adaptive.status),
+                  "exact_bifurcation": hexes(exact.poincare) + hexes(exact.status)}))
 """
 
 
@@ -53,7 +58,16 @@ def test_the_library_uses_the_devices_it_was_given(one_and_two):
     assert (one["devices"], two["devices"]) == (1, 2)
 
 
-@pytest.mark.parametrize("result", ["bifurcation", "grid", "exact_grid"])
+def test_every_contact_mode_runs_in_bifurcation(one_and_two):
+    one, _ = one_and_two
+    for result in ("adaptive_bifurcation", "exact_bifurcation"):
+        statuses = [float.fromhex(h) for h in one[result][-3:]]
+        assert statuses == [0.0, 0.0, 0.0], result
+
+
+@pytest.mark.parametrize(
+    "result", ["bifurcation", "grid", "adaptive_bifurcation", "exact_bifurcation"]
+)
 def test_results_do_not_depend_on_the_number_of_devices(one_and_two, result):
     one, two = one_and_two
     assert one[result] == two[result]  # to the last bit

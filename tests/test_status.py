@@ -17,9 +17,9 @@ Y_RUB = np.array([2.3e-3, 0.0, 0.0, 0.0, 0.0, 0.3, 0.0, 0.0])
 
 
 def test_status_names_cover_every_code():
-    assert rj.STATUS_NAMES[:6] == (
+    assert rj.STATUS_NAMES == (
         "success", "max_steps_reached", "nonfinite_state", "too_many_contact_changes",
-        "event_root_failed", "newton_failed",
+        "event_root_failed", "newton_failed", "step_failed",
     )  # fmt: skip
 
 

@@ -7,6 +7,7 @@ place that decides whether a solve is adaptive and how many steps per revolution
 
 import dataclasses
 import difflib
+import types
 from typing import Literal
 
 import equinox as eqx
@@ -54,7 +55,8 @@ class SolverConfig(eqx.Module):
     - `adaptive`: adaptive steps (None: the mode's default, see `resolved`).
     - `max_steps`: adaptive steps allowed (None: 1000 per revolution for the adaptive
       smooth solve, 4096 per contact segment for the event-located exact one).
-    - `max_events`: contact changes allowed per sample interval (event-located exact).
+    - `max_events`: solves allowed per sample interval (event-located exact): each contact
+      change in the interval starts one more, so `max_events` − 1 changes fit.
     - `paper_max_iter`: step corrections allowed per step (`"paper"`).
     - `epsilon`: smoothing width of the smoothed law (m).
     - `rtol`, `atol`: adaptive tolerances (relative; m and m/s).
@@ -70,7 +72,7 @@ class SolverConfig(eqx.Module):
     contact: str = _setting("smooth", "contact treatment")
     adaptive: bool | None = _setting(None, "adaptive steps (default: the mode's default)")
     max_steps: int | None = _setting(None, "adaptive steps allowed (default: the mode's)")
-    max_events: int = _setting(16, "contact changes allowed per sample interval")
+    max_events: int = _setting(16, "solves per sample interval (contact changes + 1)")
     paper_max_iter: int = _setting(20, "step corrections allowed per step (paper)")
     epsilon: Array = _setting(DEFAULT_EPSILON, "smoothing width", static=False, units="m")
     rtol: Array = _setting(1e-10, "adaptive relative tolerance", static=False)
@@ -103,6 +105,14 @@ class SolverConfig(eqx.Module):
             return None
         return self.steps
 
+    def rk4_steps_to_check(self, lyapunov: bool = False) -> int | None:
+        """Fixed RK4 steps per revolution whose stability must be checked: the solve's
+        (`fixed_rk4_steps`), or with `lyapunov` the exponent's, which always takes fixed
+        steps (`steps`); None when nothing takes fixed steps."""
+        if self.fixed_rk4_steps is not None:
+            return self.fixed_rk4_steps
+        return self.steps if lyapunov else None
+
     def resolved(self) -> "SolverConfig":
         """The same settings with every default decided: `adaptive` a bool,
         `steps_per_rev` and `max_steps` integers."""
@@ -118,8 +128,10 @@ class SolverConfig(eqx.Module):
         )
 
 
-#: Every setting's default, read from `SolverConfig`'s fields.
-SOLVER_DEFAULTS = {f.name: f.default for f in dataclasses.fields(SolverConfig)}
+#: Every setting's default, read from `SolverConfig`'s fields (read-only).
+SOLVER_DEFAULTS = types.MappingProxyType(
+    {f.name: f.default for f in dataclasses.fields(SolverConfig)}
+)
 #: Each setting's help text and units, for the command line and the docs.
 SOLVER_HELP = {f.name: dict(f.metadata) for f in dataclasses.fields(SolverConfig)}
 
