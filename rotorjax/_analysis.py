@@ -13,14 +13,7 @@ from ._classify import N_LYAPUNOV
 from ._contact import SmoothContact
 from ._params import RotorParams
 from ._solution import Solution, status_from_optimistix
-from ._solver import (
-    SOLVER_DEFAULTS,
-    AbstractFixedStep,
-    FixedRK4,
-    LocatedExact,
-    PaperRK4,
-    SolverConfig,
-)
+from ._solver import SOLVER_DEFAULTS, AbstractFixedStep, FixedRK4, SolverConfig, scheme_for
 from ._vector_field import Coefficients
 
 # --- Lyapunov exponents ------------------------------------------------------------------
@@ -61,17 +54,14 @@ MAP_CONTACTS = ("smooth", "exact", "paper")
 
 
 def map_scheme(contact: str, epsilon) -> AbstractFixedStep:
-    """The fixed-step scheme of `contact` (`MAP_CONTACTS`): `FixedRK4` of the smoothed law
-    of width `epsilon`, `LocatedExact`, or `PaperRK4`."""
-    if contact == "smooth":
-        return FixedRK4(SmoothContact(epsilon))
-    if contact == "exact":
-        return LocatedExact()
-    if contact == "paper":
-        return PaperRK4()
-    raise ValueError(
-        f"contact = {contact!r} is not allowed: must be one of {', '.join(MAP_CONTACTS)}"
-    )
+    """The fixed-step scheme of `contact` (`MAP_CONTACTS`), from the solver family's one
+    table: `FixedRK4` of the smoothed law of width `epsilon`, `LocatedExact`, or
+    `PaperRK4`."""
+    if contact not in MAP_CONTACTS:
+        raise ValueError(
+            f"contact = {contact!r} is not allowed: must be one of {', '.join(MAP_CONTACTS)}"
+        )
+    return scheme_for(SolverConfig(contact=contact, adaptive=False, epsilon=epsilon))
 
 
 def revolution_map(scheme: AbstractFixedStep, params, omega, steps_per_rev, cfg, n_rev=1):
