@@ -68,7 +68,7 @@ from ._sensitivity import ChaoticResponseWarning as ChaoticResponseWarning
 from ._sensitivity import Sensitivity as Sensitivity
 from ._sensitivity import response_value as response_value
 from ._sensitivity import sensitivity as sensitivity
-from ._sensitivity import sensitivity_map as sensitivity_map
+from ._sensitivity_map import sensitivity_map as sensitivity_map
 from ._simulate import simulate as simulate
 from ._solution import STATUS_NAMES as STATUS_NAMES
 from ._solution import Solution as Solution

@@ -11,7 +11,7 @@ Two methods:
 """
 
 import warnings
-from collections.abc import Mapping, Sequence
+from collections.abc import Sequence
 
 import equinox as eqx
 import jax
@@ -19,17 +19,14 @@ import jax.numpy as jnp
 import lineax as lx
 import numpy as np
 import optimistix as optx
-import xarray as xr
 from jaxtyping import Array, ArrayLike, Bool, Float
 
 from ._analysis import lyapunov_exponent
 from ._analysis import smooth_revolution_map as _revolution_map
-from ._batching import map_in_chunks, point_function
 from ._classify import N_LYAPUNOV, chaos_threshold, stroboscopic_period
 from ._contact import SmoothContact
-from ._grid import check_axes
 from ._params import NUMERIC_FIELDS, RotorParams, with_field
-from ._simulate import check_rk4_stability as _check_rk4_stability
+from ._simulate import check_omega, check_rk4_stability, check_state
 from ._solver import SOLVER_DEFAULTS, rk4_stepper, stack_state, unstack_state
 from ._vector_field import STATE_NAMES, Coefficients, penetration, rub_forces
 
@@ -360,11 +357,9 @@ def sensitivity(
         raise ValueError(f"period = {period} is not allowed: must be >= 1")
     if n_record < 2:
         raise ValueError(f"n_record = {n_record} is not allowed: must be >= 2")
-    if not omega > 0:
-        raise ValueError(f"omega = {omega} is not allowed: must be > 0 rad/s")
-    _check_rk4_stability(params, np.asarray([omega], dtype=float), steps_per_rev)
-    omega = jnp.asarray(omega, dtype=float)
-    y0 = jnp.zeros(8) if y0 is None else jnp.asarray(y0, dtype=float)
+    omega = check_omega(omega)
+    check_rk4_stability(params, omega, steps_per_rev)
+    y0 = check_state(y0)
     eps = jnp.asarray(epsilon, dtype=float)
     width = None if width is None else jnp.asarray(width, dtype=float)
 
@@ -426,90 +421,3 @@ def sensitivity(
     r, gradient, theta, y_end, ok = _trajectory_jit(params, omega, y0, opts)
     return Sensitivity(response, wrt, "trajectory", r, theta, gradient, jnp.asarray(detected),
                        ok, nan, lam, y_end)  # fmt: skip
-
-
-def sensitivity_map(
-    params: RotorParams,
-    axes: Mapping[str, ArrayLike],
-    *,
-    response: str = "mean_amplitude",
-    wrt: Sequence[str] = ("E_coating", "k_s"),
-    y0: Float[ArrayLike, "8"] | None = None,
-    period: int = 1,
-    n_transient: int = SOLVER_DEFAULTS["n_transient"],
-    n_record: int = SENSITIVITY_DEFAULTS["n_record"],
-    steps_per_rev: int = SENSITIVITY_DEFAULTS["steps_per_rev"],
-    epsilon: float = SOLVER_DEFAULTS["epsilon"],
-    width: float | None = None,
-    rtol: float = 1e-12,
-    atol: float = 1e-15,
-    max_steps: int = 50,
-    chunk_size: int | None = None,
-) -> xr.Dataset:
-    """`periodic` sensitivities over the Cartesian grid `axes` (as in `rotorjax.grid`), vmapped.
-
-    **Arguments:**
-
-    - `params`: the model (`RotorParams`).
-    - `axes`: names to 1-D values, as `rotorjax.grid` (`omega` in rad/s required).
-    - `response`, `wrt`, `y0`, `n_transient`, `n_record`, `steps_per_rev`, `epsilon`,
-      `width`, `rtol`, `atol`, `max_steps`: as `sensitivity`.
-    - `period`: the orbit's revolutions, the same at every point.
-    - `chunk_size`: points per device and call (default 64), over every local device.
-
-    **Returns:** an `xarray.Dataset` with one dimension per axis: `value`, `d_<name>` and
-    `dlog_<name>` for each name in `wrt`, `converged`, `max_multiplier`, `stable` and
-    `settled` (the simulation itself had reached the orbit: its stroboscopic samples repeat
-    with the period).
-
-    Each point is simulated from `y0` (default rest), then shot for a period-`period` orbit
-    from its last stroboscopic point. Where the shooting fails the derivatives are NaN;
-    other points are unaffected.
-    """
-    wrt = _check_wrt(params, wrt)
-    _check_response(response)
-    if period < 1:
-        raise ValueError(f"period = {period} is not allowed: must be >= 1")
-    checked = check_axes(params, axes, rk4_steps=steps_per_rev)
-    names = list(checked)
-    shape = tuple(len(checked[n]) for n in names)
-    mesh = dict(zip(names, np.meshgrid(*checked.values(), indexing="ij"), strict=True))
-    omegas = jnp.asarray(mesh.pop("omega").reshape(-1))
-    # Every leaf is batched, whatever the axes: grids of one size share one compiled function.
-    batched = jax.tree.map(lambda x: jnp.broadcast_to(x, omegas.shape), params)
-    for name, values in mesh.items():
-        batched = with_field(batched, name, jnp.asarray(values.reshape(-1)))
-    y0 = jnp.zeros(8) if y0 is None else jnp.asarray(y0, dtype=float)
-    opts = _Options(wrt, response, period, steps_per_rev, n_transient, n_record, max_steps,
-                    rtol, atol, jnp.asarray(epsilon, dtype=float),
-                    None if width is None else jnp.asarray(width, dtype=float))  # fmt: skip
-    point = point_function(_map_point)
-    # Shooting (optimistix) does not trace under shard_map: the chunks run on one device.
-    out = map_in_chunks(point, (y0, opts), (batched, omegas), chunk_size=chunk_size, shard=False)
-    r, gradient, theta, converged, max_multiplier, settled = out
-    grid_shape = lambda x: x.reshape(shape + x.shape[1:])  # noqa: E731
-    data = {
-        "value": (names, grid_shape(r)),
-        "converged": (names, grid_shape(converged)),
-        "max_multiplier": (names, grid_shape(max_multiplier)),
-        "stable": (names, grid_shape(converged & (max_multiplier < 1))),
-        "settled": (names, grid_shape(settled)),
-    }
-    log_gradient = theta * gradient / r[:, None]
-    for i, name in enumerate(wrt):
-        data[f"d_{name}"] = (names, grid_shape(gradient[:, i]))
-        data[f"dlog_{name}"] = (names, grid_shape(log_gradient[:, i]), {"units": "1"})
-    ds = xr.Dataset(data, coords={n: checked[n] for n in names})
-    ds.attrs.update(response=response, wrt=",".join(wrt), period=period, method="periodic")
-    return ds
-
-
-def _map_point(shared, batched):
-    """One point of `sensitivity_map`: simulate, then shoot and differentiate."""
-    y0, opts = shared
-    p, omega = batched
-    poincare = _stroboscopic_points(p, omega, y0, opts)
-    settled = stroboscopic_period(poincare, max_period=opts.period) == opts.period
-    r, gradient, theta, _, converged, max_multiplier = _periodic_point(p, omega, poincare[-1], opts)
-    gradient = jnp.where(converged, gradient, jnp.nan)
-    return r, gradient, theta, converged, max_multiplier, settled
