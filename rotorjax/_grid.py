@@ -63,7 +63,8 @@ def param_changes(axes: Mapping[str, np.ndarray]) -> dict[str, np.ndarray]:
     return changes
 
 
-def _set_all(params, names, values):
+def set_fields(params, names, values):
+    """`params` with each field in `names` set to its value (`with_field`)."""
     for name, value in zip(names, values, strict=True):
         params = with_field(params, name, value)
     return params
@@ -110,7 +111,7 @@ def grid(
 def _grid_point(shared, batched, *, names):
     params, cfg = shared
     omega, values = batched
-    return run_simulation(_set_all(params, names, values), omega, jnp.zeros(8), cfg)
+    return run_simulation(set_fields(params, names, values), omega, jnp.zeros(8), cfg)
 
 
 def _to_dataset(sol, names, coords, shape, keep=("poincare",)) -> xr.Dataset:

@@ -18,7 +18,7 @@ from jax.sharding import Mesh, NamedSharding, PartitionSpec
 from . import _store
 from ._batching import can_shard
 from ._classify import classify
-from ._params import with_field
+from ._grid import set_fields
 from ._simulate import run_simulation
 from ._study import IC_AXIS, GridStudy
 from ._variables import attrs
@@ -48,8 +48,7 @@ VARIABLES = {
 
 def _point(params, omega, y0, values, *, names, cfg, outputs, n_lyapunov):
     """One grid point: simulate, then the requested diagnostics and classes."""
-    for name, value in zip(names, values, strict=True):
-        params = with_field(params, name, value)
+    params = set_fields(params, names, values)
     sol = run_simulation(params, omega, y0, cfg)
     classes = classify(sol, params, cfg, lyapunov="lyapunov" in outputs, n_lyapunov=n_lyapunov)
     out = {
