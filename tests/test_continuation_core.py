@@ -86,30 +86,3 @@ def test_new_values_do_not_recompile(caplog):
                                  ds_max=0.2, max_points=40)  # fmt: skip
     assert later.names == []
     assert bool(branch.reached_stop)
-
-
-def test_no_rub_rotor_branch_is_the_analytic_circular_orbit():
-    """Without contact the disc whirls on a circle of radius A with
-    (m1 e ω²)² = A²[(k_eq + α A² − m1 ω²)² + (c_eq ω)²]; the casing stays at rest."""
-    import rotorjax as rj
-    from rotorjax._continuation import StroboscopicResidual
-
-    params = rj.RotorParams()
-    residual = StroboscopicResidual(steps_per_rev=256)
-    omega0 = 80.0
-    seed = rj.simulate(params, omega0, n_transient=100, n_record=1, samples_per_rev=256)
-    args = (params, jnp.asarray(rj.DEFAULT_EPSILON))
-    branch = continue_branch(residual, jnp.append(seed.y_final, omega0), 1, 130.0, args=args,
-                             ds=1.0, ds_max=5.0, max_points=60)  # fmt: skip
-    assert bool(branch.reached_stop)
-    u = np.asarray(branch.u[: int(branch.n_points) - 1])  # the last point is past the stop
-    radius, omega = np.hypot(u[:, 0], u[:, 1]), u[:, -1]
-    m1, e, k_eq, alpha, c_eq = (float(getattr(params, n)) for n in ("m1", "e", "k_eq", "alpha",
-                                                                     "c_eq"))  # fmt: skip
-    for a, w in zip(radius, omega, strict=True):
-        balance = (k_eq + alpha * a**2 - m1 * w**2) ** 2 + (c_eq * w) ** 2
-        # RK4's error, 4th order: 4.4e-7, 2.7e-8 and 1.7e-9 at 128, 256 and 512 steps
-        # (largest at the lowest speed, where a step is longest).
-        np.testing.assert_allclose(a * np.sqrt(balance), m1 * e * w**2, rtol=3e-8)
-    np.testing.assert_allclose(u[:, 2:4], 0.0, atol=1e-12)  # the casing does not move
-    assert radius.max() < float(params.delta0)  # no rub on this stretch

@@ -1,4 +1,4 @@
-"""Special points of a continued branch of a map's fixed points, each located by bisection.
+"""Special points of a continued branch of a map's fixed points, each located to a tolerance.
 
 For the fixed points of a map x → P(x, λ), F(x, λ) = P(x, λ) − x and the multipliers are the
 eigenvalues μ of M = P_x = F_x + I. The test functions, evaluated along the branch, change
@@ -10,18 +10,19 @@ sign at:
   unit circle; a real pair with μ_i μ_j = 1 is rejected after location);
 - `branch_point`: det(M − I) = det(F_x) without a fold (a multiplier passes +1).
 
-Between two points whose test values differ in sign, the point is located by bisection on
-the branch: the secant between them, corrected back onto F = 0 across the first point's
-tangent, until the bracket is below `tol` in the secant parameter.
+Between two points whose test values differ in sign, the point is located on the branch by
+the Illinois method along the secant between them, each trial corrected back onto F = 0
+across the first point's tangent, until σ (the fraction of the secant) is within `xtol`.
 """
 
 import equinox as eqx
 import jax
 import jax.numpy as jnp
+import lineax as lx
 import numpy as np
 from jaxtyping import Array, Complex, Float
 
-from ._arclength import Branch, correct, tangent_at
+from ._arclength import Branch, correct, tangent_from
 
 SPECIAL_POINTS = ("fold", "period_doubling", "neimark_sacker", "branch_point")
 
@@ -31,7 +32,7 @@ class SpecialPoint(eqx.Module):
 
     **Fields:**
 
-    - `kind`: one of `SPECIAL_POINTS`.
+    - `kind`: one of `SPECIAL_POINTS`, or the name of an extra test.
     - `u`: the point (x, λ), shape (n + 1,).
     - `multipliers`: the eigenvalues of M = P_x there, by decreasing modulus.
     - `frequency`: for a Neimark–Sacker point, arg μ / 2π of the critical pair, in
@@ -46,54 +47,101 @@ class SpecialPoint(eqx.Module):
     after: int = eqx.field(static=True)
 
 
-def _multipliers(residual, u, args):
-    jac = jax.jacfwd(residual)(u, args)
+def by_modulus(mu):
+    """`mu` by decreasing modulus."""
+    return mu[jnp.argsort(-jnp.abs(mu))]
+
+
+def point_tests(jac, t, aux, extra_tests=()):
+    """The test functions (`SPECIAL_POINTS`, then `extra_tests` of `aux`) at a point with
+    F_u = `jac` and tangent t, and the multipliers there (eigenvalues of M = F_x + I)."""
     n = jac.shape[0]
-    return jac[:, :n] + jnp.eye(n)
-
-
-def _tests(residual, u, t, args):
-    """The four test functions at u with tangent t."""
-    m = _multipliers(residual, u, args)
-    n = m.shape[0]
+    m = jac[:, :n] + jnp.eye(n)
     mu = jnp.linalg.eigvals(m)
     i, j = np.triu_indices(n, 1)
     bialternate = jnp.real(jnp.prod(mu[i] * mu[j] - 1)) if i.size else jnp.asarray(1.0)
     eye = jnp.eye(n)
-    return jnp.stack([t[-1], jnp.linalg.det(m + eye), bialternate, jnp.linalg.det(m - eye)])
+    tests = [t[-1], jnp.linalg.det(m + eye), bialternate, jnp.linalg.det(m - eye)]
+    tests += [test(aux) for _, test in extra_tests]
+    return jnp.stack(tests), by_modulus(mu)
 
 
 @eqx.filter_jit
-def _branch_tests(residual, branch: Branch, args):
-    return jax.vmap(lambda u, t: _tests(residual, u, t, args))(branch.u, branch.tangent)
+def branch_tests(branch: Branch, extra_tests=()):
+    """`point_tests` at every row of `branch`: shapes (max_points, k) and (max_points, n)."""
+    return jax.vmap(lambda jac, t, aux: point_tests(jac, t, aux, extra_tests))(
+        branch.jac, branch.tangent, branch.aux
+    )
 
 
 @eqx.filter_jit
-def _bisect(residual, u_a, u_b, t_a, which, args, rtol, atol, max_newton, n_bisect):
-    """Bisection for the zero of test function `which` between u_a and u_b on the branch."""
+def _locate(residual, u_a, u_b, t_a, f_a, f_b, which, args, extra_tests, rtol, atol, max_newton,
+            xtol, max_iter):  # fmt: skip
+    """The zero of test function `which` between branch points u_a and u_b (values f_a, f_b
+    of opposite sign), by the Illinois method in σ along the secant u_a + σ (u_b − u_a),
+    each trial corrected back onto the branch across t_a."""
 
     def on_branch(sigma):
-        u, _ = correct(residual, u_a + sigma * (u_b - u_a), t_a, rtol, atol, max_newton, args)
-        return u, _tests(residual, u, tangent_at(residual, u, t_a, args), args)[which]
+        u, _, jac, aux, _ = correct(residual, u_a + sigma * (u_b - u_a), t_a, rtol, atol,
+                                 max_newton, args)  # fmt: skip
+        tests, mu = point_tests(jac, tangent_from(jac, t_a), aux, extra_tests)
+        return u, tests[which], mu
 
-    _, value_a = on_branch(0.0)
+    def cond(carry):
+        lo, f_lo, hi, *_, k, _, _ = carry
+        return (k < max_iter) & (hi - lo > xtol) & (f_lo != 0)
 
-    def body(_, bracket):
-        lo, hi = bracket
-        mid = (lo + hi) / 2
-        _, value = on_branch(mid)
-        same = jnp.sign(value) == jnp.sign(value_a)
-        return jnp.where(same, mid, lo), jnp.where(same, hi, mid)
+    def body(carry):
+        lo, f_lo, hi, f_hi, side, k, _, _ = carry
+        trial = jnp.clip((lo * f_hi - hi * f_lo) / (f_hi - f_lo), lo, hi)
+        u, f, mu = on_branch(trial)
+        low_side = jnp.sign(f) == jnp.sign(f_lo)
+        # Illinois: halve the value at the end kept twice running.
+        f_hi = jnp.where(low_side & (side < 0), f_hi / 2, f_hi)
+        f_lo = jnp.where(~low_side & (side > 0), f_lo / 2, f_lo)
+        lo, f_lo = jnp.where(low_side, trial, lo), jnp.where(low_side, f, f_lo)
+        hi, f_hi = jnp.where(low_side, hi, trial), jnp.where(low_side, f_hi, f)
+        side = jnp.where(low_side, -1, 1)
+        return lo, f_lo, hi, f_hi, side, k + 1, u, mu
 
-    lo, hi = jax.lax.fori_loop(0, n_bisect, body, (jnp.asarray(0.0), jnp.asarray(1.0)))
-    u, _ = on_branch((lo + hi) / 2)
-    mu = jnp.linalg.eigvals(_multipliers(residual, u, args))
-    return u, mu[jnp.argsort(-jnp.abs(mu))]
+    n = u_a.shape[0] - 1
+    zero = jnp.asarray(0.0)
+    init = (zero, f_a, jnp.asarray(1.0), f_b, jnp.asarray(0), jnp.asarray(0), u_a,
+            jnp.zeros(n, complex))  # fmt: skip
+    *_, u, mu = jax.lax.while_loop(cond, body, init)
+    return u, mu
+
+
+def solve_defining_system(residual, u0, test, args, rtol, atol, max_newton):
+    """Newton (`jax.jacfwd`, lineax LU) on G(u) = [F(u); test(aux(u))] = 0 from u0, for a test
+    of the residual's auxiliary output: (u, converged, multipliers there)."""
+    n = u0.shape[0] - 1
+
+    def defining(v, args):
+        value, aux = residual.with_aux(v, args)
+        return jnp.append(value, test(aux))
+
+    def cond(carry):
+        _, k, converged, failed, _ = carry
+        return (k < max_newton) & ~converged & ~failed
+
+    def body(carry):
+        u, k, *_ = carry
+        jac, value = jax.jacfwd(lambda v: (lambda g: (g, g))(defining(v, args)), has_aux=True)(u)
+        update = lx.linear_solve(lx.MatrixLinearOperator(jac), value, lx.LU(), throw=False).value
+        u_new = u - update
+        converged = jnp.max(jnp.abs(update)) <= atol + rtol * jnp.max(jnp.abs(u_new))
+        return u_new, k + 1, converged, ~jnp.all(jnp.isfinite(u_new)), jac[:n]
+
+    init = (u0, jnp.asarray(0), jnp.asarray(False), jnp.asarray(False), jnp.zeros((n, n + 1)))
+    u, _, converged, failed, jac = jax.lax.while_loop(cond, body, init)
+    return u, converged & ~failed, by_modulus(jnp.linalg.eigvals(jac[:, :n] + jnp.eye(n)))
 
 
 def locate_special_points(
-    residual, branch: Branch, *, args=None, rtol=1e-12, atol=1e-14, max_newton=12,
-    n_bisect=60, unit_circle_tol=1e-3,
+    residual, branch: Branch, *, args=None, extra_tests=(), rtol=1e-12, atol=1e-14,
+    max_newton=12, xtol=1e-12, max_iter=100, unit_circle_tol=1e-3, bracket_only=(),
+    shadowed=(("branch_point", "fold"),),
 ) -> list[SpecialPoint]:  # fmt: skip
     """Every special point of `branch` (of `continue_branch` on `residual`), located.
 
@@ -101,24 +149,42 @@ def locate_special_points(
 
     - `residual`, `args`: as for `continue_branch`.
     - `branch`: the continued branch.
+    - `extra_tests`: further (name, test) pairs, `test(aux)` a scalar of the residual's
+      auxiliary output that changes sign at the point (module-level functions, so that
+      they hash alike).
     - `rtol`, `atol`, `max_newton`: the corrector's Newton settings during location.
-    - `n_bisect`: bisection steps (60 halve the bracket to 1e-18 of a step).
+    - `xtol`, `max_iter`: the location's tolerance in σ (the fraction of the step between
+      two branch points) and its most iterations.
+    - `shadowed`: (kind, other) pairs: a sign change of kind's test is not a point where
+      other's test changes sign too (a fold is not a branch point).
+    - `bracket_only`: kinds not to locate: their points are the branch point before the
+      sign change (for the caller to locate by other means).
     - `unit_circle_tol`: how far from |μ| = 1 a located Neimark–Sacker pair may be before
       the point is rejected as a neutral saddle.
 
     **Returns:** the special points in branch order.
     """
+    extra_tests, by_kind = tuple(extra_tests), {}
+    for kind, other in shadowed:
+        by_kind.setdefault(kind, []).append(other)
+    shadowed = by_kind
+    kinds = SPECIAL_POINTS + tuple(name for name, _ in extra_tests)
     n = int(branch.n_points)
-    tests = np.asarray(_branch_tests(residual, branch, args))[:n]
+    tests, branch_tests_mu = branch_tests(branch, extra_tests)
+    tests, nan = np.asarray(tests)[:n], jnp.asarray(jnp.nan)
     found = []
     for k in range(n - 1):
-        change = np.sign(tests[k]) * np.sign(tests[k + 1]) < 0
-        fold = bool(change[0])
-        for which, kind in enumerate(SPECIAL_POINTS):
-            if not change[which] or (kind == "branch_point" and fold):
+        change = dict(zip(kinds, np.sign(tests[k]) * np.sign(tests[k + 1]) < 0, strict=True))
+        for which, kind in enumerate(kinds):
+            if not change[kind] or any(change[other] for other in shadowed.get(kind, ())):
                 continue
-            u, mu = _bisect(residual, branch.u[k], branch.u[k + 1], branch.tangent[k], which,
-                            args, rtol, atol, max_newton, n_bisect)  # fmt: skip
+            if kind in bracket_only:
+                found.append(SpecialPoint(kind, branch.u[k], branch_tests_mu[k], nan, k))
+                continue
+            u, mu = _locate(residual, branch.u[k], branch.u[k + 1], branch.tangent[k],
+                            tests[k, which], tests[k + 1, which], jnp.asarray(which), args,
+                            extra_tests, *map(jnp.asarray, (rtol, atol)), max_newton,
+                            jnp.asarray(xtol), max_iter)  # fmt: skip
             frequency = jnp.asarray(jnp.nan)
             if kind == "neimark_sacker":
                 complex_pairs = np.abs(np.imag(np.asarray(mu))) > 1e-12

@@ -1,29 +1,125 @@
 """The rotor's periodic orbits as zeros for the continuation engine: fixed points of the
-period-n stroboscopic map, F(y, ω) = Pⁿ(y; ω) − y (the first piece of issue 15)."""
+period-n stroboscopic map, F(y, λ) = Pⁿ(y; λ) − y, in scaled unknowns.
+
+The engine works in u = (y / y_scale, (λ − start) / (stop − start)): positions in units of
+δ0, velocities in δ0 ω_ref, the parameter from 0 at `start` to 1 at `stop`. Scaling is a
+similarity transform of the monodromy matrix, so the multipliers are those of the map.
+"""
 
 import equinox as eqx
+import jax
+import jax.numpy as jnp
+from jaxtyping import Array, Float
 
-from .._contact import SmoothContact
-from .._solver import FixedRK4, SolverConfig
-from .._vector_field import Coefficients
+from .._analysis import map_scheme
+from .._params import RotorParams, with_field
+from .._solver import SolverConfig, stack_state, unstack_state
+from .._vector_field import Coefficients, penetration
 
 
-class StroboscopicResidual(eqx.Module):
-    """F(u, (params, epsilon)) = Pⁿ(y; ω) − y for u = (y, ω): y the state at t = 0, shape
-    (8,) (m, m/s), ω in rad/s, `epsilon` the smoothing width (m).
+class MapArgs(eqx.Module):
+    """What the residual takes besides u: the model and the scaling (all arrays, so that
+    new values never recompile).
 
-    Pⁿ is `period` revolutions of fixed-step RK4 (`steps_per_rev` a revolution) of the
-    smoothed law. Hashable, so that `continue_branch` compiles once per setting.
+    - `params`: the `RotorParams` (the continued field is overwritten by λ);
+    - `omega`: the speed (rad/s) when λ is not ω;
+    - `epsilon`: the smoothing width (m);
+    - `start`, `stop`: the parameter range, λ = start + u_λ (stop − start);
+    - `y_scale`: the state's scale, shape (8,) (m, m/s).
     """
 
-    steps_per_rev: int = eqx.field(static=True, default=256)
-    period: int = eqx.field(static=True, default=1)
+    params: RotorParams
+    omega: Float[Array, ""]
+    epsilon: Float[Array, ""]
+    start: Float[Array, ""]
+    stop: Float[Array, ""]
+    y_scale: Float[Array, "8"]
 
-    def __call__(self, u, args):
-        params, epsilon = args
-        y, omega = u[:-1], u[-1]
-        cfg = SolverConfig(samples_per_rev=self.steps_per_rev, epsilon=epsilon)
-        strobe = FixedRK4(SmoothContact(epsilon)).revolution_map(
-            Coefficients.from_params(params), omega, self.steps_per_rev, cfg, n_rev=self.period
-        )
-        return strobe(y) - y
+    def unscale(self, u):
+        return u[:-1] * self.y_scale, self.start + u[-1] * (self.stop - self.start)
+
+    def scale(self, y, lam):
+        return jnp.append(y / self.y_scale, (lam - self.start) / (self.stop - self.start))
+
+
+class OrbitFeatures(eqx.Module):
+    """Over one period of the orbit, sampled at every step: the disc's mean and largest
+    radius (m), the largest and smallest penetration p (m, Eq. 21) and the fraction of
+    steps in contact (p > 0)."""
+
+    mean_radius: Float[Array, ""]
+    max_radius: Float[Array, ""]
+    max_penetration: Float[Array, ""]
+    min_penetration: Float[Array, ""]
+    contact_fraction: Float[Array, ""]
+
+
+#: The clearance (m) of the contact-free map: out of reach of any orbit the model can make.
+FREE_CLEARANCE = 1.0
+
+
+class PeriodicOrbitResidual(eqx.Module):
+    """F(u, args) = (Pⁿ(y; λ) − y) / y_scale for u = (y / y_scale, u_λ): `period`
+    revolutions of the fixed-step scheme of `contact` (`steps_per_rev` a revolution), with
+    λ the field `param` of `RotorParams` (`"E_coating"`: E1 = E2) or `"omega"`; `contact`
+    one of `MAP_CONTACTS`, or `"none"` for the map without contact (the features still
+    measure p against the model's δ0). Hashable:
+    `continue_branch` compiles once per setting, not per value."""
+
+    param: str = eqx.field(static=True, default="omega")
+    period: int = eqx.field(static=True, default=1)
+    steps_per_rev: int = eqx.field(static=True, default=256)
+    contact: str = eqx.field(static=True, default="smooth")
+
+    def model(self, u, args: MapArgs):
+        """(coefficients, ω, y) at u, unscaled."""
+        y, lam = args.unscale(u)
+        if self.param == "omega":
+            return Coefficients.from_params(args.params), lam, y
+        return Coefficients.from_params(with_field(args.params, self.param, lam)), args.omega, y
+
+    def scheme(self, epsilon):
+        """The fixed-step scheme of `contact`; `"none"`, the contact-free map, is the smoothed
+        law's with the clearance moved out of reach (`FREE_CLEARANCE`)."""
+        return map_scheme("smooth" if self.contact == "none" else self.contact, epsilon)
+
+    def orbit(self, u, args: MapArgs) -> tuple[Float[Array, "8"], OrbitFeatures]:
+        """Pⁿ(y) (unscaled) and the orbit's `OrbitFeatures` on the way."""
+        coeffs, omega, y = self.model(u, args)
+        clearance = coeffs.delta0
+        if self.contact == "none":
+            coeffs = eqx.tree_at(lambda c: c.delta0, coeffs, jnp.asarray(FREE_CLEARANCE))
+        cfg = SolverConfig(samples_per_rev=self.steps_per_rev, epsilon=args.epsilon)
+        step, _ = self.scheme(args.epsilon).stepper(coeffs, omega, self.steps_per_rev, cfg)
+
+        def body(n, carry):
+            state, total_r, max_r, max_p, min_p, in_contact = carry
+            state = step(n, state)[0]
+            radius = jnp.hypot(state[0], state[1])
+            p = penetration(stack_state(state), clearance)
+            return (state, total_r + radius, jnp.maximum(max_r, radius), jnp.maximum(max_p, p),
+                    jnp.minimum(min_p, p), in_contact + (p > 0))  # fmt: skip
+
+        n_steps = self.period * self.steps_per_rev
+        init = (unstack_state(y), 0.0, -jnp.inf, -jnp.inf, jnp.inf, 0)
+        state, total_r, max_r, max_p, min_p, in_contact = jax.lax.fori_loop(0, n_steps, body, init)
+        features = OrbitFeatures(total_r / n_steps, max_r, max_p, min_p, in_contact / n_steps)
+        return stack_state(state), features
+
+    def with_aux(self, u, args: MapArgs) -> tuple[Float[Array, "8"], OrbitFeatures]:
+        """F(u) and the orbit's features, from one pass over the orbit."""
+        y_end, features = self.orbit(u, args)
+        return (y_end - args.unscale(u)[0]) / args.y_scale, features
+
+    def __call__(self, u, args: MapArgs):
+        return self.with_aux(u, args)[0]
+
+
+def grazing_test(features: OrbitFeatures):
+    """max p over the orbit (m): zero where a branch without contact touches the clearance."""
+    return features.max_penetration
+
+
+def contact_loss_test(features: OrbitFeatures):
+    """min p over the orbit (m): zero where a full-annular rub first loses contact."""
+    return features.min_penetration

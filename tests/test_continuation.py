@@ -1,0 +1,244 @@
+"""`rotorjax.continuation` on the Table 1 rotor, against truths that do not continue: the
+analytic no-rub orbit, a rotating-frame steady state of the full annular rub, finite-difference
+monodromy matrices and brute-force simulation."""
+
+import warnings
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import optimistix as optx
+import pytest
+from helpers import CompileLog
+
+import rotorjax as rj
+from rotorjax._continuation import continuation
+from rotorjax._vector_field import vector_field
+
+PARAMS = rj.RotorParams()
+M1, E, K_EQ, ALPHA, C_EQ, DELTA0 = (float(getattr(PARAMS, name))
+                                    for name in ("m1", "e", "k_eq", "alpha", "c_eq", "delta0"))  # fmt: skip
+
+
+def no_rub_balance(radius, omega):
+    """(m1 e ω²)² − A²[(k_eq + α A² − m1 ω²)² + (c_eq ω)²]: zero on the no-rub circle."""
+    stiffness = K_EQ + ALPHA * radius**2 - M1 * omega**2
+    return (M1 * E * omega**2) ** 2 - radius**2 * (stiffness**2 + (C_EQ * omega) ** 2)
+
+
+def analytic_grazing_speed():
+    """The ω at which the no-rub circle's radius A reaches δ0 (bisection on the balance)."""
+    low, high = 100.0, 200.0
+    for _ in range(200):
+        mid = (low + high) / 2
+        low, high = (low, mid) if no_rub_balance(DELTA0, mid) > 0 else (mid, high)
+    return (low + high) / 2
+
+
+@pytest.fixture(scope="module")
+def branch():
+    """The synchronous branch of the smoothed law from 90 to 450 rad/s, at the defaults."""
+    return continuation(PARAMS, "omega", 90.0, 450.0)
+
+
+def special(ds, kind):
+    return ds.isel(special_point=np.flatnonzero(ds.special_type.values == kind))
+
+
+def test_branch_reaches_stop_with_many_points(branch):
+    assert branch.attrs["reached_stop"] == 1
+    assert branch.sizes["point"] >= 200
+    assert branch.omega.values[0] == 90.0 and branch.omega.values[-1] > 450.0
+
+
+def test_no_rub_part_is_the_analytic_circle(branch):
+    no_rub = branch.where(branch.max_penetration < -1e-5, drop=True)
+    assert no_rub.sizes["point"] > 20
+    radius = np.hypot(no_rub.poincare.values[:, 0], no_rub.poincare.values[:, 1])
+    omega = no_rub.omega.values
+    balance = (K_EQ + ALPHA * radius**2 - M1 * omega**2) ** 2 + (C_EQ * omega) ** 2
+    # RK4 at 256 steps a revolution: 2.7e-8 relative (4th order; see the core tests).
+    np.testing.assert_allclose(radius * np.sqrt(balance), M1 * E * omega**2, rtol=3e-8)
+    np.testing.assert_allclose(no_rub.poincare.values[:, 2:4], 0.0, atol=1e-12)  # casing at rest
+
+
+def test_smoothed_grazing_is_within_what_smoothing_explains(branch):
+    grazing = special(branch, "grazing")
+    assert grazing.sizes["special_point"] == 1
+    omega_g = analytic_grazing_speed()
+    # The smoothed law pushes from p = −ε on, and RK4's stages lie outside the step-end
+    # circle by r (π/N)²/2 (N = 256): the touch moves by that much in A, hence in ω by it
+    # over dA/dω (from the analytic balance B(A, ω) = 0: dA/dω = −B_ω / B_A).
+    h, k = 1e-4, 1e-9
+    b_omega = (no_rub_balance(DELTA0, omega_g + h) - no_rub_balance(DELTA0, omega_g - h)) / (2 * h)
+    b_radius = (no_rub_balance(DELTA0 + k, omega_g) - no_rub_balance(DELTA0 - k, omega_g)) / (2 * k)
+    explained = (rj.DEFAULT_EPSILON + DELTA0 * (np.pi / 256) ** 2 / 2) / (-b_omega / b_radius)
+    value = float(grazing.special_value[0])
+    assert abs(value - omega_g) < explained
+    assert bool(grazing.stable_before[0])
+
+
+def test_exact_grazing_matches_the_analytic_speed():
+    # RK4's stages lie outside the step-end circle by r (π/N)²/2, where the exact law
+    # already pushes: 1.9e-7 m at N = 256 (2.3e-5 in ω), 3e-9 m at N = 2048 (3.6e-7).
+    ds = continuation(PARAMS, "omega", 136.0, 140.0, contact="exact", steps_per_rev=2048,
+                      ds_max=0.1)  # fmt: skip
+    grazing = special(ds, "grazing")
+    assert grazing.sizes["special_point"] == 1
+    omega_g = analytic_grazing_speed()
+    np.testing.assert_allclose(float(grazing.special_value[0]), omega_g, rtol=1e-6)
+    # The exact law destabilises the orbit at the touch itself (a grazing bifurcation).
+    assert bool(grazing.stable_before[0]) and not bool(grazing.stable_after[0])
+
+
+# --- the full annular rub against a steady state that does not integrate -----------------
+
+_PAIRS = ((0, 1), (2, 3), (4, 5), (6, 7))
+
+
+def _rotation_generator():
+    """Ĵ: d/dt of the rotation R(ωt) of every (z, y) pair is ω Ĵ R."""
+    generator = np.zeros((8, 8))
+    for z, y in _PAIRS:
+        generator[y, z], generator[z, y] = 1.0, -1.0
+    return jnp.asarray(generator)
+
+
+def rotating_frame_orbit(omega, q_guess):
+    """The synchronous orbit as an equilibrium of the rotating frame: the model is
+    isotropic, so y(t) = R(ωt) y0 with velocities ω Ĵ q and accelerations −ω² q. Solves
+    the 4 equations f_acc(0, y0) + ω² q = 0 by Newton (optimistix), then the multipliers
+    exp(λ T) from the eigenvalues λ of A = f_y(0, y0) − ω Ĵ."""
+    contact = rj.SmoothContact()
+    generator = _rotation_generator()
+
+    def state(q):
+        return jnp.concatenate([q, omega * (generator[:4, :4] @ q)])
+
+    def balance(x, _):  # x = q / δ0; the balance in units of m1 ω² δ0
+        q = x * DELTA0
+        acceleration = vector_field(0.0, state(q), (PARAMS, omega, contact))[4:]
+        return (acceleration + omega**2 * q) / (omega**2 * DELTA0)
+
+    newton = optx.Newton(rtol=1e-12, atol=1e-14)
+    q = optx.root_find(balance, newton, q_guess / DELTA0, max_steps=50).value * DELTA0
+    y0 = state(q)
+    jac = jax.jacfwd(lambda y: vector_field(0.0, y, (PARAMS, omega, contact)))(y0)
+    eigenvalues = np.linalg.eigvals(np.asarray(jac - omega * generator))
+    multipliers = np.exp(eigenvalues * 2 * np.pi / omega)
+    return np.asarray(y0), multipliers[np.argsort(-np.abs(multipliers))]
+
+
+def test_full_annular_rub_matches_the_rotating_frame_steady_state(branch):
+    ns = special(branch, "neimark_sacker")
+    omega_ns = float(ns.special_value[-1])  # where the full annular rub regains stability
+    rub = branch.where(branch.min_penetration > 1e-5, drop=True)
+    picks = [int(np.argmin(np.abs(rub.omega.values - w)))
+             for w in (200.0, omega_ns - 5, omega_ns + 5, 440.0)]  # fmt: skip
+    for k in picks:
+        point = rub.isel(point=k)
+        omega = float(point.omega)
+        y0, multipliers = rotating_frame_orbit(omega, jnp.asarray(point.poincare.values[:4]))
+        penetration = np.hypot(y0[0] - y0[2], y0[1] - y0[3]) - DELTA0
+        np.testing.assert_allclose(float(point.max_penetration), penetration, rtol=1e-6)
+        np.testing.assert_allclose(point.poincare.values[:4], y0[:4], rtol=0, atol=1e-9)
+        # The multipliers agree to RK4's error at 256 steps a revolution: 1.6e-8 for the
+        # leading pairs, 3.5e-6 for the damped ones (3.2e-7 at 512, 2.3e-8 at 1024: 4th
+        # order), and so does stability on each side of the NS.
+        modulus = np.abs(point.multipliers.values)
+        np.testing.assert_allclose(modulus[:4], np.abs(multipliers[:4]), atol=1e-7)
+        np.testing.assert_allclose(modulus[4:], np.abs(multipliers[4:]), atol=1e-5)
+        assert bool(point.stable) == bool(np.abs(multipliers).max() < 1) == (omega > omega_ns)
+
+
+# --- multipliers -------------------------------------------------------------------------
+
+
+def _fd_monodromy(y0, omega, h=1e-7):
+    """Central differences of the one-revolution map (the same RK4 steps), column by column."""
+    from rotorjax._analysis import smooth_revolution_map
+
+    strobe = jax.jit(smooth_revolution_map(PARAMS, omega, 256, rj.DEFAULT_EPSILON))
+    scale = np.array([DELTA0] * 4 + [DELTA0 * omega] * 4)
+    columns = []
+    for i in range(8):
+        step = np.zeros(8)
+        step[i] = h * scale[i]
+        columns.append((np.asarray(strobe(y0 + step)) - np.asarray(strobe(y0 - step)))
+                       / (2 * step[i]))  # fmt: skip
+    return np.stack(columns, axis=1)
+
+
+@pytest.mark.parametrize("omega", [120.0, 300.0, 430.0])  # stable, unstable, stable
+def test_multipliers_match_finite_difference_monodromy(branch, omega):
+    point = branch.isel(point=int(np.argmin(np.abs(branch.omega.values - omega))))
+    monodromy = _fd_monodromy(point.poincare.values, float(point.omega))
+    fd = np.linalg.eigvals(monodromy)
+    fd = fd[np.argsort(-np.abs(fd))]
+    np.testing.assert_allclose(np.abs(point.multipliers.values), np.abs(fd), atol=1e-6)
+    assert bool(point.stable) == (omega != 300.0)
+
+
+def test_neimark_sacker_points_have_a_pair_on_the_unit_circle(branch):
+    ns = special(branch, "neimark_sacker")
+    assert ns.sizes["special_point"] == 2
+    for multipliers in ns.special_multipliers.values:
+        np.testing.assert_allclose(np.abs(multipliers[:2]), 1.0, atol=1e-6)
+        assert abs(multipliers[0].imag) > 1e-3 and np.isclose(multipliers[0], multipliers[1].conj())
+    # Unstable between the two, stable outside.
+    assert list(ns.stable_before.values) == [True, False]
+    assert list(ns.stable_after.values) == [False, True]
+    assert np.all((ns.frequency_ratio.values > 0) & (ns.frequency_ratio.values < 0.5))
+
+
+# --- brute force -------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("omega, stays", [(430.0, True), (300.0, False)])
+def test_brute_force_from_the_branch_stays_where_it_is_stable(branch, omega, stays):
+    point = branch.isel(point=int(np.argmin(np.abs(branch.omega.values - omega))))
+    omega = float(point.omega)
+    start = point.poincare.values + 1e-9  # a nanometre off the orbit
+    ds = rj.bifurcation(PARAMS, [omega], ics=start[None], n_transient=300, n_record=8,
+                        lyapunov=False)  # fmt: skip
+    distance = np.abs(ds.strobe.values.ravel() - point.poincare.values[1])
+    if stays:
+        assert distance.max() < 1e-9
+    else:  # a thousand times the start's distance, and growing
+        assert distance.max() > 1e-6
+
+
+# --- compiles and bad input --------------------------------------------------------------
+
+
+def test_new_values_do_not_recompile(branch, caplog):
+    with CompileLog(caplog) as log, warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        continuation(PARAMS.replace(c_eq=300.0), "omega", 95.0, 97.5)
+    assert [name for name in log.names if "continue" in name or "seed" in name] == []
+
+
+@pytest.mark.parametrize(
+    "kwargs, match",
+    [
+        (dict(param="speed", start=1.0, stop=2.0), "param = 'speed'"),
+        (dict(start=100.0, stop=100.0), "must differ"),
+        (dict(start=100.0, stop=200.0, period=0), "period = 0"),
+        (dict(start=100.0, stop=200.0, contact="events"), "contact = 'events'"),
+        (dict(param="k_s", start=1e6, stop=2e6), "omega is required"),
+        (dict(param="k_s", start=-1e6, stop=2e6, omega=100.0), "start = -1000000.0 for 'k_s'"),
+        (dict(start=-5.0, stop=200.0), "omega"),
+        (dict(start=100.0, stop=200.0, y_seed=np.zeros(3)), "y_seed"),
+    ],
+)
+def test_bad_input_is_refused_before_any_compute(kwargs, match, caplog):
+    with CompileLog(caplog) as log, pytest.raises(ValueError, match=match):
+        continuation(PARAMS, **kwargs)
+    assert log.names == []
+
+
+def test_a_seed_that_does_not_converge_names_its_residual():
+    # Half a metre off: Newton's iterates leave for non-finite states.
+    far = np.full(8, 0.5)
+    with pytest.raises(ValueError, match=r"did not converge: max \|Pⁿ\(y\) − y\| / scale"):
+        continuation(PARAMS, "omega", 250.0, 260.0, y_seed=far)
