@@ -16,8 +16,8 @@ from rotorjax._continuation import continuation
 from rotorjax._vector_field import vector_field
 
 PARAMS = rj.RotorParams()
-M1, E, K_EQ, ALPHA, C_EQ, DELTA0 = (float(getattr(PARAMS, name))
-                                    for name in ("m1", "e", "k_eq", "alpha", "c_eq", "delta0"))  # fmt: skip
+_NAMES = ("m1", "e", "k_eq", "alpha", "c_eq", "delta0")
+M1, E, K_EQ, ALPHA, C_EQ, DELTA0 = (float(getattr(PARAMS, name)) for name in _NAMES)
 
 
 def no_rub_balance(radius, omega):

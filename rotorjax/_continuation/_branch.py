@@ -80,7 +80,9 @@ def _transient(residual: PeriodicOrbitResidual, args: MapArgs, y0, n_transient):
     for the corrector, cheap to compile whatever the contact)."""
     transient = dataclasses.replace(residual, contact="smooth")
     return jax.lax.fori_loop(
-        0, n_transient, lambda _, u: args.scale(transient.orbit(u, args)[0], args.start),
+        0,
+        n_transient,
+        lambda _, u: args.scale(transient.orbit(u, args)[0], args.start),
         args.scale(y0, args.start),
     )
 
@@ -176,7 +178,11 @@ def continuation(
         shadowed += [(kind, event) for kind in ("period_doubling", "neimark_sacker",
                      "branch_point") for event in ("grazing", "contact_loss")]  # fmt: skip
     points = locate_special_points(
-        residual, branch, args=args, extra_tests=_EXTRA_TESTS, shadowed=shadowed,
+        residual,
+        branch,
+        args=args,
+        extra_tests=_EXTRA_TESTS,
+        shadowed=shadowed,
         bracket_only=() if contact == "smooth" else ("grazing",),
     )
     if contact != "smooth":
