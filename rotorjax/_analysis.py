@@ -14,6 +14,7 @@ from ._contact import SmoothContact
 from ._params import RotorParams
 from ._solution import Solution, status_from_optimistix
 from ._solver import SOLVER_DEFAULTS, AbstractFixedStep, FixedRK4, SolverConfig, scheme_for
+from ._solver._base import batched_like
 from ._vector_field import Coefficients
 
 # --- Lyapunov exponents ------------------------------------------------------------------
@@ -36,7 +37,8 @@ def map_lyapunov_exponent(
     The tangent is pushed through `jax.jvp` and renormalised after every iteration.
     """
     x0 = jnp.asarray(x0, dtype=float)
-    v0 = jnp.ones_like(x0) / jnp.sqrt(x0.size)
+    # Batched like x0 under vmap, so that the scan's body is batched once (`batched_like`).
+    v0 = batched_like(jnp.ones_like(x0) / jnp.sqrt(x0.size), x0)
 
     def body(carry, count):
         x, v = carry

@@ -33,6 +33,8 @@ def initial_states(n_ics: int, delta0: float = 2.5e-3) -> Float[Array, "n_ics 8"
     """
     if n_ics < 1:
         raise ValueError(f"ics = {n_ics} is not allowed: must be >= 1")
+    if n_ics == 1:  # rest: no small device programs to compile
+        return jax.device_put(np.zeros((1, 8)))
     k = jnp.arange(n_ics)
     radius = 2 * delta0 * k / n_ics
     angle = 2 * jnp.pi * k / n_ics
@@ -144,7 +146,7 @@ def bifurcation(
     lyapunov: bool = True,
     n_lyapunov: int = N_LYAPUNOV,
     batch_size: int | None = None,
-    progress: bool = False,
+    progress=False,
     **solver,
 ) -> xr.Dataset:
     """Stroboscopic samples (t = kT) against `values` of `parameter`, every point classified.
@@ -160,8 +162,9 @@ def bifurcation(
       an array of them, shape (n_ics, 8) (m, m/s).
     - `continuation`: None (every point from its starting state, vmapped over
       values × ics, `batch_size` points per device and call (default 64) over every local
-      device, with a progress bar if `progress`), or `"up"` / `"down"`: the sweep in that
-      order, each point from the previous end state.
+      device, with a progress bar if `progress` is True, or `progress(n)` called with the
+      number of points finished after each call if it is a callable), or `"up"` /
+      `"down"`: the sweep in that order, each point from the previous end state.
     - `converge`: instead of `n_transient`, run the transient in chunks of `chunk`
       revolutions until the stroboscopic map repeats (period ≤ 8) or `max_transient`
       revolutions are reached (checked after each chunk).
@@ -194,9 +197,8 @@ def bifurcation(
             raise ValueError(f"sweeping {parameter!r} needs a fixed omega (rad/s)")
         axes = {"omega": [omega], parameter: values}
     values_np = check_axes(params, axes, rk4_steps=cfg.rk4_steps_to_check(lyapunov))[parameter]
-    y0s = (
-        initial_states(ics, float(np.max(params.delta0))) if np.ndim(ics) == 0 else jnp.asarray(ics)
-    )
+    delta0 = float(np.max(np.asarray(params.delta0)))
+    y0s = initial_states(ics, delta0) if np.ndim(ics) == 0 else jnp.asarray(ics)
     if y0s.ndim != 2 or y0s.shape[1] != 8:
         raise ValueError(f"ics has shape {y0s.shape}: must be (n_ics, 8)")
     n_ics = y0s.shape[0]
@@ -225,11 +227,12 @@ def bifurcation(
 
 def _run_batches(params, parameter, values, y0s, omega, settings, batch_size, progress):
     """The independent points in chunks of `batch_size` per device, over every device."""
-    bar = None
-    if progress:
+    bar, report = None, progress if callable(progress) else None
+    if progress and report is None:
         from tqdm.auto import tqdm
 
         bar = tqdm(total=values.size, desc="bifurcation", unit="point")
+        report = lambda n: bar.update(n - bar.n)  # noqa: E731
     point = point_function(_independent_point, parameter=parameter)
     try:
         return map_in_chunks(
@@ -237,7 +240,7 @@ def _run_batches(params, parameter, values, y0s, omega, settings, batch_size, pr
             (params, omega, settings),
             (values, y0s),
             chunk_size=batch_size,
-            progress=None if bar is None else lambda n: bar.update(n - bar.n),
+            progress=report,
             shard=can_shard(settings.cfg),
         )
     finally:

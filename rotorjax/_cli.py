@@ -111,7 +111,7 @@ def _cmd_simulate(args):
     for name in ("contact_fraction", "max_penetration", "max_normal_force"):
         out[json_key(name)] = float(getattr(sol, name))
     out["n_contact_changes"] = int(sol.n_contact_changes)
-    out["poincare_y1"] = np.asarray(sol.poincare[:, 1]).tolist()
+    out["poincare_y1"] = np.asarray(sol.poincare)[:, 1].tolist()
     out["status"] = sol.status_name
     out["rub_form"] = class_name("rub_form", classes.rub_form)
     out["period"] = int(classes.period)

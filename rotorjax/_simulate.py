@@ -73,17 +73,17 @@ def check_rk4_stability(params: RotorParams, omega: ArrayLike, steps_per_rev: in
 
 def check_omega(omega) -> jax.Array:
     """`omega` as a float array, refused unless > 0 (rad/s)."""
-    omega = jnp.asarray(omega, dtype=float)
-    if not isinstance(omega, jax.core.Tracer) and not bool(jnp.all(omega > 0)):
-        raise ValueError(
-            f"omega = {np.asarray(omega).tolist()!r} is not allowed: must be > 0 rad/s"
-        )
-    return omega
+    if isinstance(omega, jax.core.Tracer):
+        return jnp.asarray(omega, dtype=float)
+    omega = np.asarray(omega, dtype=float)  # checked on the host: no device program
+    if not np.all(omega > 0):
+        raise ValueError(f"omega = {omega.tolist()!r} is not allowed: must be > 0 rad/s")
+    return jax.device_put(omega)
 
 
 def check_state(y0, name="y0") -> jax.Array:
     """A starting state (…, 8) as a float array (default: rest)."""
-    y0 = jnp.zeros(8) if y0 is None else jnp.asarray(y0, dtype=float)
+    y0 = jax.device_put(np.zeros(8)) if y0 is None else jnp.asarray(y0, dtype=float)
     if y0.shape[-1:] != (8,):
         raise ValueError(
             f"{name} has shape {y0.shape}: must end in 8 (the state of rotorjax.STATE_NAMES)"

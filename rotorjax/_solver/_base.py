@@ -8,6 +8,7 @@ t = 0, keeping the stroboscopic points) and the recorded window (`n_record` revo
 import abc
 
 import equinox as eqx
+import jax
 import jax.numpy as jnp
 from jaxtyping import Array, Float
 
@@ -15,6 +16,19 @@ from .._contact import AbstractContact, ContactLaw, SmoothContact
 from .._solution import NONFINITE, SUCCESS
 from .._vector_field import Coefficients, contact_law
 from ._config import SolverConfig
+
+
+def batched_like(value, like):
+    """`value`, unchanged, but batched under `vmap` wherever `like` is.
+
+    A loop's carry that starts unbatched and becomes batched makes `vmap` batch the loop's
+    body twice (once to find out, once with the carry batched), and nested loops multiply
+    that: starting the carry batched halves the tracing at every level. The select of
+    `value` with itself is removed by XLA, so the compiled program is unchanged."""
+    like = jnp.asarray(like)
+    value = jnp.asarray(value)
+    return jax.lax.select(like == like, jnp.broadcast_to(value, like.shape),
+                          jnp.broadcast_to(value, like.shape))  # fmt: skip
 
 
 class Stats(eqx.Module):
@@ -30,21 +44,23 @@ class Stats(eqx.Module):
 
     @classmethod
     def start(cls, p0):
+        # Batched like p0 (see `batched_like`), except n_solves: only the event path counts.
         return cls(
-            max_p=jnp.asarray(-jnp.inf),
-            contact_time=jnp.asarray(0.0),
-            changes=jnp.asarray(0),
+            max_p=batched_like(-jnp.inf, p0),
+            contact_time=batched_like(0.0, p0),
+            changes=batched_like(0, p0),
             in_contact=p0 > 0,
             first_contact=jnp.where(p0 > 0, 0.0, jnp.inf),
-            status=jnp.asarray(SUCCESS),
+            status=batched_like(SUCCESS, p0),
             n_solves=jnp.asarray(0),
         )
 
     def reset_window(self):
+        like = self.first_contact
         return eqx.tree_at(
             lambda s: (s.max_p, s.contact_time, s.changes),
             self,
-            (jnp.asarray(-jnp.inf), jnp.asarray(0.0), jnp.asarray(0)),
+            (batched_like(-jnp.inf, like), batched_like(0.0, like), batched_like(0, like)),
         )
 
     def after_step(self, p_prev, p_new, t_prev, t_new, record, t_located=None):
