@@ -48,6 +48,11 @@ from ._contact import DEFAULT_EPSILON as DEFAULT_EPSILON
 from ._contact import AbstractContact as AbstractContact
 from ._contact import ExactContact as ExactContact
 from ._contact import SmoothContact as SmoothContact
+from ._continuation import BRANCH_POINTS as BRANCH_POINTS
+from ._continuation import DIFFERENTIABLE_POINTS as DIFFERENTIABLE_POINTS
+from ._continuation import continuation as continuation
+from ._continuation import special_point_value as special_point_value
+from ._continuation import switch_branch as switch_branch
 from ._fe import ForceDisplacementCurve as ForceDisplacementCurve
 from ._fe import fe_curve as fe_curve
 from ._fe import fe_force_displacement as fe_force_displacement
@@ -58,6 +63,7 @@ from ._params import RotorParams as RotorParams
 from ._params import with_coating_modulus as with_coating_modulus
 from ._params import with_field as with_field
 from ._plots import plot_bifurcation as plot_bifurcation
+from ._plots import plot_branch as plot_branch
 from ._plots import plot_orbit as plot_orbit
 from ._plots import plot_spectrum as plot_spectrum
 from ._plots import plot_waveform as plot_waveform

@@ -1,4 +1,5 @@
-"""matplotlib figures: bifurcation diagrams, whirl orbits, waveforms and full spectra."""
+"""matplotlib figures: bifurcation diagrams, continued branches, whirl orbits, waveforms and
+full spectra."""
 
 import numpy as np
 
@@ -49,11 +50,91 @@ def plot_bifurcation(ds, *, color_by: str | None = None, ax=None, markersize: fl
             mask = codes == code
             if mask.any():
                 ax.plot(x[mask], strobe[mask], ".", ms=markersize * 2, color=cmap[code], label=name)
-        ax.legend(markerscale=4, fontsize="small", loc="best")
+        _legend_outside(ax, markerscale=4)
     unit = ds[parameter].attrs.get("units", "")
     ax.set_xlabel(f"{parameter} ({unit})" if unit else parameter)
     ax.set_ylabel(f"{ds.strobe.attrs.get('state', 'y1')} at t = kT (mm)")
     return fig, ax
+
+
+def _legend_outside(ax, **kwargs):
+    """A legend to the right of the axes, off the data."""
+    ax.legend(fontsize="small", loc="upper left", bbox_to_anchor=(1.02, 1.0), borderaxespad=0,
+              **kwargs)  # fmt: skip
+
+
+#: Marker of each special point of `plot_branch`.
+_SPECIAL_MARKERS = {"fold": "s", "period_doubling": "D", "neimark_sacker": "o",
+                    "branch_point": "^", "grazing": "v", "contact_loss": "P"}  # fmt: skip
+_BRANCH_QUANTITIES = ("max_radius", "mean_radius", "max_penetration", "min_penetration",
+                      "strobe")  # fmt: skip
+
+
+def plot_branch(branch, *, y: str | None = None, bifurcation=None, state: str = "y1", ax=None):
+    """A continued branch: stable parts solid, unstable dashed, special points marked.
+
+    **Arguments:**
+
+    - `branch`: a dataset of `rotorjax.continuation`.
+    - `y`: what to draw (mm): `"max_radius"` (default), `"mean_radius"`,
+      `"max_penetration"`, `"min_penetration"`, or `"strobe"`, the Poincaré value of
+      `state` (default when `bifurcation` is given, to match its points).
+    - `bifurcation`: a dataset of `rotorjax.bifurcation` over the same parameter, drawn
+      underneath as grey points.
+    - `state`: the state of `"strobe"` (`STATE_NAMES`; default that of `bifurcation`).
+    - `ax`: the matplotlib `Axes` to draw in (None: a new figure).
+
+    **Returns:** (figure, axes). The legend sits outside the axes, off the data.
+    """
+    fig, ax = _axes(ax)
+    y = y or ("strobe" if bifurcation is not None else "max_radius")
+    if y not in _BRANCH_QUANTITIES:
+        raise ValueError(
+            f"y = {y!r} is not allowed: must be one of {', '.join(_BRANCH_QUANTITIES)}"
+        )
+    param = branch.attrs["param"]
+    if bifurcation is not None:
+        state = bifurcation.strobe.attrs.get("state", state)
+        plot_bifurcation(bifurcation, ax=ax)
+        ax.lines[-1].set_color("0.6")
+        ax.lines[-1].set_label("brute force")
+    x = branch[param].values
+    if y == "strobe":
+        values = branch.poincare.sel(state=state).values * MM
+        special = branch.special_state.sel(state=state).values * MM
+    else:
+        values = branch[y].values * MM
+        special = _special_quantity(branch, y) * MM
+    stable = branch.stable.values
+    edges = np.flatnonzero(np.diff(stable.astype(int))) + 1
+    for run in np.split(np.arange(stable.size), edges):
+        piece = np.arange(run[0], min(run[-1] + 2, stable.size))  # joined to the next run
+        ax.plot(x[piece], values[piece], "-" if stable[run[0]] else "--", color="C0", lw=1.2)
+    ax.plot([], [], "-", color="C0", label="stable")
+    ax.plot([], [], "--", color="C0", label="unstable")
+    kinds = branch.special_type.values
+    for kind, marker in _SPECIAL_MARKERS.items():
+        chosen = kinds == kind
+        if chosen.any():
+            ax.plot(branch.special_value.values[chosen], special[chosen], marker, ls="none",
+                    mfc="none", color="C3", label=kind.replace("_", " "))  # fmt: skip
+    unit = branch[param].attrs.get("units", "")
+    ax.set_xlabel(f"{param} ({unit})" if unit else param)
+    ax.set_ylabel(f"{state} at t = kT (mm)" if y == "strobe" else f"{y.replace('_', ' ')} (mm)")
+    _legend_outside(ax)
+    return fig, ax
+
+
+def _special_quantity(branch, y):
+    """`y` at each special point, interpolated in the parameter between the branch points
+    around it (`special_after` and the next)."""
+    param = branch.attrs["param"]
+    lam, quantity = branch[param].values, branch[y].values
+    k = branch.special_after.values.astype(int)
+    k1 = np.minimum(k + 1, lam.size - 1)
+    span = np.where(lam[k1] != lam[k], lam[k1] - lam[k], 1.0)
+    share = np.clip((branch.special_value.values - lam[k]) / span, 0, 1)
+    return quantity[k] + share * (quantity[k1] - quantity[k])
 
 
 def _category_colours(n):

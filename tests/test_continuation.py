@@ -242,3 +242,53 @@ def test_a_seed_that_does_not_converge_names_its_residual():
     far = np.full(8, 0.5)
     with pytest.raises(ValueError, match=r"did not converge: max \|Pⁿ\(y\) − y\| / scale"):
         continuation(PARAMS, "omega", 250.0, 260.0, y_seed=far)
+
+
+# --- derivatives of special points, branch switching, plots ------------------------------
+
+
+def test_grazing_speed_gradient_matches_finite_differences_of_the_relocated_point(branch):
+    import equinox as eqx
+
+    from rotorjax._continuation import special_point_value
+
+    index = int(np.flatnonzero(branch.special_type.values == "grazing")[0])
+
+    def grazing_speed(beta):
+        return special_point_value(eqx.tree_at(lambda p: p.beta, PARAMS, beta), branch, index)
+
+    beta, h = jnp.asarray(0.1), 1e-4
+    gradient = float(jax.grad(grazing_speed)(beta))
+    central = (float(grazing_speed(beta + h)) - float(grazing_speed(beta - h))) / (2 * h)
+    np.testing.assert_allclose(gradient, central, rtol=1e-5)
+    assert gradient < 0  # axial load softens the shaft: it touches at a lower speed
+
+
+def test_special_point_value_refuses_a_branch_point_kind(branch):
+    from rotorjax._continuation import special_point_value, switch_branch
+
+    grazing = int(np.flatnonzero(branch.special_type.values == "grazing")[0])
+    with pytest.raises(ValueError, match="must be a 'period_doubling'"):
+        switch_branch(PARAMS, branch, grazing, 500.0)
+    relabelled = branch.copy()
+    relabelled["special_type"] = relabelled.special_type.copy(data=["branch_point"] * 3)
+    with pytest.raises(ValueError, match="is a 'branch_point': must be one of"):
+        special_point_value(PARAMS, relabelled, grazing)
+
+
+def test_plot_branch_draws_stable_solid_unstable_dashed_and_keeps_the_legend_off(branch):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    fig, ax = rj.plot_branch(branch)
+    curves = [line for line in ax.lines if line.get_linestyle() != "None"]
+    assert {line.get_linestyle() for line in curves if line.get_xdata().size > 1} == {"-", "--"}
+    drawn = sum(line.get_xdata().size for line in curves)
+    assert drawn >= branch.sizes["point"]  # every point, each run joined to the next
+    labels = [text.get_text() for text in ax.get_legend().get_texts()]
+    assert {"stable", "unstable", "neimark sacker", "grazing"} <= set(labels)
+    fig.canvas.draw()
+    legend_box = ax.get_legend().get_window_extent()
+    assert legend_box.x0 >= ax.get_window_extent().x1  # outside the axes, off the data
+    with pytest.raises(ValueError, match="y = 'radius'"):
+        rj.plot_branch(branch, y="radius")

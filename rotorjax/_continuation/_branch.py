@@ -23,9 +23,16 @@ from ._detect import (
     SpecialPoint,
     branch_tests,
     locate_special_points,
+    period_doubled_start,
     solve_defining_system,
 )
-from ._rotor import MapArgs, PeriodicOrbitResidual, contact_loss_test, grazing_test
+from ._rotor import (
+    MapArgs,
+    PeriodicOrbitResidual,
+    contact_loss_test,
+    grazing_test,
+    residual_from_attrs,
+)
 
 #: Every special point `continuation` locates.
 BRANCH_POINTS = (*SPECIAL_POINTS, "grazing", "contact_loss")
@@ -134,7 +141,8 @@ def continuation(
     modulus), `stable`; and the located special points along `special_point`:
     `special_type` (`BRANCH_POINTS`), `special_value`, `special_state`,
     `special_multipliers`, `frequency_ratio` (Neimark–Sacker: the new frequency as a
-    multiple of ω, modulo 1/period; else NaN), `stable_before`, `stable_after`.
+    multiple of ω, modulo 1/period; else NaN), `stable_before`, `stable_after` and
+    `special_after` (the branch point before it).
     Folds are passed, not stopped at. Numbers become arrays before the jit boundary: one
     compile serves every value.
     """
@@ -188,7 +196,52 @@ def continuation(
     if contact != "smooth":
         points = [_free_grazing(residual, branch, p, args, rtol, atol) if p.kind == "grazing"
                   else p for p in points]  # fmt: skip
-    return _to_dataset(param, period, contact, args, branch, points)
+    return _to_dataset(param, period, contact, steps_per_rev, args, branch, points)
+
+
+def switch_branch(
+    params: RotorParams, branch: xr.Dataset, index: int, stop: float, *, h: float = 1e-3,
+    **settings,
+) -> xr.Dataset:  # fmt: skip
+    """Continue the period-doubled branch that leaves `branch` at its period-doubling point
+    `index`, to `stop`.
+
+    **Arguments:**
+
+    - `params`: the model `branch` was continued for.
+    - `branch`: a dataset of `continuation`; `index`: a `period_doubling` special point.
+    - `stop`: where to continue the new branch to (the parameter's units).
+    - `h`: the start's offset along the eigenvector of the multiplier −1, in scaled units
+      (positions in δ0).
+    - `**settings`: further `continuation` settings (`ds`, `max_points`, …).
+
+    **Returns:** the new branch's dataset (period twice `branch`'s), from a point found by
+    correcting x* + h v onto the fixed points of the twice-iterated map with the component
+    along v held.
+    """
+    kind = str(branch.special_type.values[index])
+    if kind != "period_doubling":
+        raise ValueError(f"special point {index} is a {kind!r}: must be a 'period_doubling'")
+    attrs = branch.attrs
+    residual = residual_from_attrs(attrs)
+    doubled = residual_from_attrs(attrs, period=2 * residual.period)
+    args = MapArgs.from_attrs(params, attrs)
+    u_star = args.scale(jnp.asarray(branch.special_state.values[index]),
+                        float(branch.special_value.values[index]))  # fmt: skip
+    n = u_star.shape[0] - 1
+    monodromy = jax.jacfwd(residual)(u_star, args)[:, :n] + jnp.eye(n)
+    as_float = lambda x: jnp.asarray(x, dtype=float)  # noqa: E731
+    u, converged = period_doubled_start(doubled, u_star, monodromy, as_float(h), args,
+                                        as_float(1e-10), as_float(1e-13), 30)  # fmt: skip
+    if not bool(converged):
+        raise ValueError(f"no period-{doubled.period} orbit found {h:g} off the point along its "
+                         "eigenvector: try another h")  # fmt: skip
+    y, value = args.unscale(u)
+    omega = None if attrs["param"] == "omega" else attrs["omega_rad_s"]
+    return continuation(params, attrs["param"], float(value), stop, omega=omega, y_seed=y,
+                        period=doubled.period, contact=residual.contact,
+                        steps_per_rev=residual.steps_per_rev, epsilon=attrs["epsilon_m"],
+                        **settings)  # fmt: skip
 
 
 def _free_grazing(residual, branch, point, args, rtol, atol):
@@ -214,7 +267,7 @@ def _last_value(branch, args):
     return float(args.unscale(branch.u[int(branch.n_points) - 1])[1])
 
 
-def _to_dataset(param, period, contact, args, branch, points) -> xr.Dataset:
+def _to_dataset(param, period, contact, steps_per_rev, args, branch, points) -> xr.Dataset:
     n = int(branch.n_points)
     multipliers = np.asarray(branch_tests(branch)[1])[:n]
     states, lams = jax.vmap(args.unscale)(branch.u)
@@ -240,6 +293,7 @@ def _to_dataset(param, period, contact, args, branch, points) -> xr.Dataset:
         "frequency_ratio": [float(p.frequency) / period for p in points],
         "stable_before": [bool(stable[p.after]) for p in points],
         "stable_after": [bool(stable[min(p.after + 1, n - 1)]) for p in points],
+        "special_after": [p.after for p in points],
     }
     dims = {"special_state": ("special_point", "state"),
             "special_multipliers": ("special_point", "multiplier")}  # fmt: skip
@@ -250,5 +304,6 @@ def _to_dataset(param, period, contact, args, branch, points) -> xr.Dataset:
     attrs = {"param": param, "period": period, "contact": contact,
              "reached_stop": int(bool(branch.reached_stop)), "start": float(args.start),
              "stop": float(args.stop), "epsilon_m": float(args.epsilon),
-             "omega_rad_s": float(args.omega)}  # fmt: skip
+             "omega_rad_s": float(args.omega), "steps_per_rev": steps_per_rev,
+             "y_scale": np.asarray(args.y_scale).tolist()}  # fmt: skip
     return xr.Dataset(data, coords=coords, attrs=attrs)

@@ -197,3 +197,16 @@ def locate_special_points(
                 frequency = jnp.abs(jnp.angle(mu[critical])) / (2 * jnp.pi)
             found.append(SpecialPoint(kind, u, mu, frequency, k))
     return found
+
+
+@eqx.filter_jit
+def period_doubled_start(doubled, u_star, monodromy, h, args, rtol, atol, max_newton):
+    """A point of the period-doubled branch near a period-doubling point u_star: from
+    u_star + h v, v the eigenvector of the multiplier nearest −1 of `monodromy` (M = P_x),
+    corrected onto `doubled` (the residual of the twice-iterated map) with the component
+    along v held. **Returns:** (u, converged)."""
+    mu, vectors = jnp.linalg.eig(monodromy)
+    v = jnp.real(vectors[:, jnp.argmin(jnp.abs(mu + 1))])
+    t = jnp.append(v / jnp.linalg.norm(v), 0.0)
+    u, converged, *_ = correct(doubled, u_star + h * t, t, rtol, atol, max_newton, args)
+    return u, converged & (jnp.max(jnp.abs(u[:-1] - u_star[:-1])) > jnp.abs(h) / 10)

@@ -35,6 +35,15 @@ class MapArgs(eqx.Module):
     stop: Float[Array, ""]
     y_scale: Float[Array, "8"]
 
+    @classmethod
+    def from_attrs(cls, params: RotorParams, attrs) -> "MapArgs":
+        """The arguments a `continuation` dataset's attributes record, for `params`."""
+        as_array = lambda name: jnp.asarray(attrs[name], dtype=float)  # noqa: E731
+        if attrs["param"] != "omega":
+            params = with_field(params, attrs["param"], attrs["start"])
+        return cls(params, as_array("omega_rad_s"), as_array("epsilon_m"), as_array("start"),
+                   as_array("stop"), as_array("y_scale"))  # fmt: skip
+
     def unscale(self, u):
         return u[:-1] * self.y_scale, self.start + u[-1] * (self.stop - self.start)
 
@@ -123,3 +132,9 @@ def grazing_test(features: OrbitFeatures):
 def contact_loss_test(features: OrbitFeatures):
     """min p over the orbit (m): zero where a full-annular rub first loses contact."""
     return features.min_penetration
+
+
+def residual_from_attrs(attrs, period=None) -> PeriodicOrbitResidual:
+    """The residual a `continuation` dataset was continued with (or of another period)."""
+    return PeriodicOrbitResidual(attrs["param"], int(period or attrs["period"]),
+                                 int(attrs["steps_per_rev"]), attrs["contact"])  # fmt: skip
