@@ -182,6 +182,68 @@ def _cmd_bifurcation(args):
     _emit(summary, args.json)
 
 
+def _cmd_continuation(args):
+    from pathlib import Path
+
+    from ._continuation import continuation
+
+    params = _params_from(args)
+    if args.out is not None:
+        _check_writable(args.out)
+    ds = continuation(
+        params, args.param, args.start, args.stop, omega=args.omega, period=args.period,
+        contact=args.contact, steps_per_rev=args.steps_per_rev, epsilon=args.epsilon,
+        ds_max=args.ds_max, max_points=args.max_points,
+    )  # fmt: skip
+    summary = {"param": args.param, "n_points": int(ds.sizes["point"]),
+               "reached_stop": bool(ds.attrs["reached_stop"]), "special_points": []}  # fmt: skip
+    for k in range(ds.sizes["special_point"]):
+        multipliers = ds.special_multipliers.values[k]
+        summary["special_points"].append({
+            "type": str(ds.special_type.values[k]), "param": args.param,
+            "value": float(ds.special_value.values[k]),
+            "multipliers": [[float(m.real), float(m.imag)] for m in multipliers],
+            "stable_before": bool(ds.stable_before.values[k]),
+            "stable_after": bool(ds.stable_after.values[k]),
+            "frequency_ratio": _finite_or_none(ds.frequency_ratio.values[k]),
+        })  # fmt: skip
+    if args.out is not None:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        from ._plots import plot_branch
+
+        out, stem = Path(args.out), f"continuation_{args.param}_beta{args.beta:g}"
+        ds.attrs.update(beta=args.beta, command=" ".join(sys.argv))
+        _real_parts(ds).to_netcdf(out / f"{stem}.nc", engine="h5netcdf")
+        fig, _ = plot_branch(ds)
+        fig.savefig(out / f"{stem}.png", dpi=150)
+        summary.update(dataset=str(out / f"{stem}.nc"), figure=str(out / f"{stem}.png"))
+    _emit(summary, args.json)
+
+
+def _continuation_defaults():
+    """`continuation`'s keyword defaults, read from its signature (one source of truth)."""
+    import inspect
+
+    from ._continuation import continuation
+
+    return {name: p.default for name, p in inspect.signature(continuation).parameters.items()}
+
+
+def _finite_or_none(x):
+    return float(x) if np.isfinite(x) else None
+
+
+def _real_parts(ds):
+    """`ds` with each complex variable as two real ones (`<name>_real`, `<name>_imag`), which
+    netCDF can hold."""
+    for name in [n for n in ds.data_vars if np.iscomplexobj(ds[n].values)]:
+        ds = ds.assign({f"{name}_real": ds[name].real, f"{name}_imag": ds[name].imag})
+        ds = ds.drop_vars(name)
+    return ds
+
+
 def _check_writable(path):
     from pathlib import Path
 
@@ -322,6 +384,26 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--batch-size", type=int, default=32, help="points per compiled batch")
     p.add_argument("--out", default="out", help="output folder (default ./out)")
     p.set_defaults(func=_cmd_bifurcation)
+
+    p = sub.add_parser("continuation", help="a branch of periodic orbits, its stability and "
+                       "special points")  # fmt: skip
+    _add_model_options(p)
+    p.add_argument("--param", default="omega",
+                   help="omega, E_coating or a RotorParams field (default omega)")  # fmt: skip
+    p.add_argument("--start", type=float, required=True, help="start value (param's units)")
+    p.add_argument("--stop", type=float, required=True, help="stop value (param's units)")
+    p.add_argument("--omega", type=float, default=None, help="speed when param is not omega")
+    p.add_argument("--period", type=int, default=1, help="revolutions per period (default 1)")
+    p.add_argument("--contact", choices=("smooth", "exact", "paper"), default="smooth")
+    defaults = _continuation_defaults()
+    for name, kind, text in (("steps_per_rev", int, "RK4 steps a revolution"),
+                             ("epsilon", float, "smoothing width, m"),
+                             ("ds_max", float, "largest arclength step (scaled units)"),
+                             ("max_points", int, "most branch points")):  # fmt: skip
+        p.add_argument("--" + name.replace("_", "-"), type=kind, default=defaults[name],
+                       help=f"{text} (default: {defaults[name]})")  # fmt: skip
+    p.add_argument("--out", default=None, help="write the dataset (netCDF) and the plot here")
+    p.set_defaults(func=_cmd_continuation)
 
     p = sub.add_parser("first-rub", help="lowest speed with contact, each speed from rest")
     _add_model_options(p)

@@ -292,3 +292,33 @@ def test_plot_branch_draws_stable_solid_unstable_dashed_and_keeps_the_legend_off
     assert legend_box.x0 >= ax.get_window_extent().x1  # outside the axes, off the data
     with pytest.raises(ValueError, match="y = 'radius'"):
         rj.plot_branch(branch, y="radius")
+
+
+def test_cli_prints_the_special_points_and_writes_the_dataset(tmp_path, capsys):
+    import json
+
+    from rotorjax._cli import main
+
+    status = main(["continuation", "--start", "130", "--stop", "145", "--json",
+                   "--out", str(tmp_path)])  # fmt: skip
+    assert status == 0
+    summary = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+    kinds = [point["type"] for point in summary["special_points"]]
+    assert kinds == ["neimark_sacker", "grazing"]
+    for point in summary["special_points"]:
+        assert set(point) >= {"type", "param", "value", "multipliers", "stable_before",
+                              "stable_after"}  # fmt: skip
+        assert len(point["multipliers"]) == 8 and point["param"] == "omega"
+    assert summary["special_points"][0]["stable_before"] is True
+    import xarray as xr
+
+    stored = xr.open_dataset(summary["dataset"], engine="h5netcdf")
+    assert {"multipliers_real", "multipliers_imag", "stable", "max_penetration"} <= set(stored)
+    assert (tmp_path / "continuation_omega_beta0.png").exists()
+
+
+def test_cli_refuses_bad_input_with_status_2(capsys):
+    from rotorjax._cli import main
+
+    assert main(["continuation", "--start", "100", "--stop", "100"]) == 2
+    assert "must differ" in capsys.readouterr().err

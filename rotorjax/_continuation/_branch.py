@@ -109,7 +109,7 @@ def continuation(
     n_transient: int = 200,
     ds: float = 5e-3,
     ds_min: float = 1e-7,
-    ds_max: float = 2e-2,
+    ds_max: float = 5e-2,
     max_points: int = 1000,
     max_newton: int = 8,
     rtol: float = 1e-9,
@@ -263,6 +263,33 @@ def _free_grazing(residual, branch, point, args, rtol, atol):
 _solve_defining_system = eqx.filter_jit(solve_defining_system)
 
 
+def _stability_sides(points, stable, contact):
+    """(stable before, stable after) each special point. The stability is known at the
+    branch points and, under the smoothed law, at grazing and contact-loss points (their
+    own multipliers, where a bifurcation in the same step has already changed it); a
+    non-smooth law's grazing is a jump between the two branch points around it."""
+    n = stable.size
+
+    def own(p):
+        return bool(np.max(np.abs(np.asarray(p.multipliers))) < 1)
+
+    def known(p):
+        return contact == "smooth" and p.kind in ("grazing", "contact_loss")
+
+    sides = []
+    for p in points:
+        if known(p):
+            sides.append((own(p), own(p)))
+            continue
+        same = [q for q in points if q.after == p.after]
+        earlier = [q for q in same[: same.index(p)] if known(q)]
+        later = [q for q in same[same.index(p) + 1 :] if known(q)]
+        before = own(earlier[-1]) if earlier else bool(stable[p.after])
+        after = own(later[0]) if later else bool(stable[min(p.after + 1, n - 1)])
+        sides.append((before, after))
+    return sides
+
+
 def _last_value(branch, args):
     return float(args.unscale(branch.u[int(branch.n_points) - 1])[1])
 
@@ -285,14 +312,20 @@ def _to_dataset(param, period, contact, steps_per_rev, args, branch, points) -> 
         data[name] = ("point", np.asarray(getattr(features, name))[:n], metres)
     data["contact_fraction"] = ("point", np.asarray(features.contact_fraction)[:n], {})
     y_scale = np.asarray(args.y_scale)
+
+    def along(p):  # branch order: the step, then the distance along its tangent
+        return p.after, float(np.dot(p.u - branch.u[p.after], branch.tangent[p.after]))
+
+    points = sorted(points, key=along)
+    sides = _stability_sides(points, stable, contact)
     special = {
         "special_type": [p.kind for p in points],
         "special_value": [float(args.unscale(p.u)[1]) for p in points],
         "special_state": np.reshape([np.asarray(p.u[:-1]) * y_scale for p in points], (-1, 8)),
         "special_multipliers": np.reshape([np.asarray(p.multipliers) for p in points], (-1, 8)),
         "frequency_ratio": [float(p.frequency) / period for p in points],
-        "stable_before": [bool(stable[p.after]) for p in points],
-        "stable_after": [bool(stable[min(p.after + 1, n - 1)]) for p in points],
+        "stable_before": [side[0] for side in sides],
+        "stable_after": [side[1] for side in sides],
         "special_after": [p.after for p in points],
     }
     dims = {"special_state": ("special_point", "state"),
