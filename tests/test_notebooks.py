@@ -81,6 +81,13 @@ def test_analysis_notebook_finds_the_dry_whip_the_damping_rate_and_a_stable_orbi
     assert "converged: True stable: True" in text
     moduli = re.search(r"\|multipliers\|: \[([^\]]*)\]", text).group(1).split()
     assert max(float(m) for m in moduli) < 1
+    # The synchronous orbit loses stability where it first touches (REPRODUCTION.md row 17).
+    losses = re.findall(r"(neimark_sacker|grazing) at (\S+) rad/s: stable (\w+) -> (\w+)", text)
+    assert [(kind, after) for kind, _, _, after in losses][:2] == [
+        ("neimark_sacker", "False"),
+        ("grazing", "False"),
+    ]
+    assert all(abs(float(value) - 138.13) < 0.1 for _, value, _, _ in losses[:2])
 
 
 def test_parameter_notebook_finds_the_first_rub_and_calibrates(tmp_path_factory):
