@@ -20,19 +20,34 @@ _NAMES = ("m1", "e", "k_eq", "alpha", "c_eq", "delta0")
 M1, E, K_EQ, ALPHA, C_EQ, DELTA0 = (float(getattr(PARAMS, name)) for name in _NAMES)
 
 
-def no_rub_balance(radius, omega):
+def no_rub_balance(radius, omega, params=PARAMS):
     """(m1 e ω²)² − A²[(k_eq + α A² − m1 ω²)² + (c_eq ω)²]: zero on the no-rub circle."""
-    stiffness = K_EQ + ALPHA * radius**2 - M1 * omega**2
+    k_eq, alpha = float(params.k_eq), float(params.alpha)
+    stiffness = k_eq + alpha * radius**2 - M1 * omega**2
     return (M1 * E * omega**2) ** 2 - radius**2 * (stiffness**2 + (C_EQ * omega) ** 2)
 
 
-def analytic_grazing_speed():
+def analytic_grazing_speed(params=PARAMS):
     """The ω at which the no-rub circle's radius A reaches δ0 (bisection on the balance)."""
-    low, high = 100.0, 200.0
+    low, high = 50.0, 200.0
     for _ in range(200):
         mid = (low + high) / 2
-        low, high = (low, mid) if no_rub_balance(DELTA0, mid) > 0 else (mid, high)
+        low, high = (low, mid) if no_rub_balance(DELTA0, mid, params) > 0 else (mid, high)
     return (low + high) / 2
+
+
+def smoothing_explains(omega_g, params=PARAMS, steps_per_rev=256):
+    """How far the smoothed law's touch may lie from the analytic one, in ω: the law pushes
+    from p = −ε on, and RK4's stages lie outside the step-end circle by r (π/N)²/2, so the
+    touch moves by that much in A, hence in ω by it over dA/dω (from the balance
+    B(A, ω) = 0: dA/dω = −B_ω / B_A)."""
+    h, k = 1e-4, 1e-9
+    b_omega = (no_rub_balance(DELTA0, omega_g + h, params)
+               - no_rub_balance(DELTA0, omega_g - h, params)) / (2 * h)  # fmt: skip
+    b_radius = (no_rub_balance(DELTA0 + k, omega_g, params)
+                - no_rub_balance(DELTA0 - k, omega_g, params)) / (2 * k)  # fmt: skip
+    shift = rj.DEFAULT_EPSILON + DELTA0 * (np.pi / steps_per_rev) ** 2 / 2
+    return shift / (-b_omega / b_radius)
 
 
 @pytest.fixture(scope="module")
@@ -66,16 +81,12 @@ def test_smoothed_grazing_is_within_what_smoothing_explains(branch):
     grazing = special(branch, "grazing")
     assert grazing.sizes["special_point"] == 1
     omega_g = analytic_grazing_speed()
-    # The smoothed law pushes from p = −ε on, and RK4's stages lie outside the step-end
-    # circle by r (π/N)²/2 (N = 256): the touch moves by that much in A, hence in ω by it
-    # over dA/dω (from the analytic balance B(A, ω) = 0: dA/dω = −B_ω / B_A).
-    h, k = 1e-4, 1e-9
-    b_omega = (no_rub_balance(DELTA0, omega_g + h) - no_rub_balance(DELTA0, omega_g - h)) / (2 * h)
-    b_radius = (no_rub_balance(DELTA0 + k, omega_g) - no_rub_balance(DELTA0 - k, omega_g)) / (2 * k)
-    explained = (rj.DEFAULT_EPSILON + DELTA0 * (np.pi / 256) ** 2 / 2) / (-b_omega / b_radius)
+    explained = smoothing_explains(omega_g)
     value = float(grazing.special_value[0])
     assert abs(value - omega_g) < explained
-    assert bool(grazing.stable_before[0])
+    # The smoothed law's Neimark–Sacker pair leaves 2 mrad/s before: unstable at the touch.
+    ns = float(special(branch, "neimark_sacker").special_value[0])
+    assert value - 0.01 < ns < value and not bool(grazing.stable_before[0])
 
 
 def test_exact_grazing_matches_the_analytic_speed():
@@ -322,3 +333,18 @@ def test_cli_refuses_bad_input_with_status_2(capsys):
 
     assert main(["continuation", "--start", "100", "--stop", "100"]) == 2
     assert "must differ" in capsys.readouterr().err
+
+
+def test_two_parameter_grazing_curve_follows_the_analytic_first_touch(branch):
+    from rotorjax._continuation._points import continue_special_point
+
+    index = int(np.flatnonzero(branch.special_type.values == "grazing")[0])
+    curve = continue_special_point(PARAMS, branch, index, "beta", 0.0, 0.5)
+    assert curve.attrs["reached_stop"] == 1
+    inside = curve.where(curve.beta <= 0.5, drop=True)
+    assert inside.sizes["point"] >= 5
+    for beta, omega in zip(inside.beta.values, inside.omega.values, strict=True):
+        loaded = rj.RotorParams(beta=float(beta))
+        omega_g = analytic_grazing_speed(loaded)
+        assert abs(omega - omega_g) < smoothing_explains(omega_g, loaded)
+    assert np.all(np.diff(inside.omega.values) < 0)  # axial load lowers the first touch

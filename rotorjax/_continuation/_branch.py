@@ -110,7 +110,7 @@ def continuation(
     ds: float = 5e-3,
     ds_min: float = 1e-7,
     ds_max: float = 5e-2,
-    max_points: int = 1000,
+    max_points: int = 2000,
     max_newton: int = 8,
     rtol: float = 1e-9,
     atol: float = 1e-12,

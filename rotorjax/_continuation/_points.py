@@ -12,7 +12,10 @@ import optimistix as optx
 import xarray as xr
 from jaxtyping import Array, Float
 
-from .._params import RotorParams
+from .._params import NUMERIC_FIELDS, RotorParams, with_field
+from .._variables import AXIS_UNITS
+from .._vector_field import STATE_NAMES
+from ._arclength import continue_branch
 from ._rotor import MapArgs, PeriodicOrbitResidual, residual_from_attrs
 
 #: The test function g of each differentiable special point, of (M = F_x + I, features).
@@ -91,3 +94,84 @@ def _solve(residual, kind, u0, args, rtol, atol, max_steps):
     solution = optx.root_find(_defining_system(residual, kind), optx.Newton(rtol=rtol, atol=atol),
                               u0, args=args, max_steps=max_steps)  # fmt: skip
     return args.unscale(solution.value)[1]
+
+
+class _SpecialPointResidual(eqx.Module):
+    """The defining system of a grazing or contact-loss point, [F(u); p_extreme(u) / δ0], as
+    a residual in v = (u, ν) for the continuation engine, ν the second parameter `param`
+    from 0 at `start` to 1 at `stop` (args: (MapArgs, start, stop))."""
+
+    residual: PeriodicOrbitResidual
+    kind: str = eqx.field(static=True)
+    param: str = eqx.field(static=True)
+
+    def model_args(self, v, args):
+        map_args, start, stop = args
+        value = start + v[-1] * (stop - start)
+        return eqx.tree_at(lambda a: a.params, map_args,
+                           with_field(map_args.params, self.param, value))  # fmt: skip
+
+    def with_aux(self, v, args):
+        map_args = self.model_args(v, args)
+        value, features = self.residual.with_aux(v[:-1], map_args)
+        test = _TESTS[self.kind](None, features) / map_args.y_scale[0]
+        return jnp.append(value, test), features
+
+    def __call__(self, v, args):
+        return self.with_aux(v, args)[0]
+
+
+def continue_special_point(
+    params: RotorParams, branch: xr.Dataset, index: int, param: str, start: float,
+    stop: float, *, ds: float = 2e-2, ds_max: float = 5e-2, max_points: int = 200,
+) -> xr.Dataset:  # fmt: skip
+    """Two-parameter continuation: the curve that special point `index` of `branch` (a
+    `grazing` or `contact_loss` point) traces as the second parameter `param` goes from
+    `start` to `stop`, by the same pseudo-arclength engine on its defining system.
+
+    **Arguments:**
+
+    - `params`: the model `branch` was continued for; `param` is set to `start` first.
+    - `branch`, `index`: a `continuation` dataset and one of its special points.
+    - `param`: a numeric `RotorParams` field or `"E_coating"`, not the branch's own.
+    - `start`, `stop`: its range (its units).
+    - `ds`, `ds_max`, `max_points`: the engine's steps (scaled units) and most points.
+
+    **Returns:** an `xarray.Dataset` along `point`: `param`, the branch's parameter at the
+    point (e.g. the grazing speed), and the point's state (`special_state`, point × state).
+    """
+    kind = str(branch.special_type.values[index])
+    if kind not in ("grazing", "contact_loss"):
+        raise ValueError(f"special point {index} is a {kind!r}: must be 'grazing' or "
+                         "'contact_loss'")  # fmt: skip
+    first = branch.attrs["param"]
+    if param == first or param not in ("E_coating", *NUMERIC_FIELDS):
+        raise ValueError(f"param = {param!r} is not allowed: must be a numeric RotorParams "
+                         f"field or 'E_coating', other than {first!r}")  # fmt: skip
+    if float(start) == float(stop):
+        raise ValueError(f"start = {start!r}, stop = {stop!r} is not allowed: must differ")
+    residual = residual_from_attrs(branch.attrs)
+    if kind == "grazing" and residual.contact != "smooth":
+        residual = dataclasses.replace(residual, contact="none")
+    curve_residual = _SpecialPointResidual(residual, kind, param)
+    map_args = MapArgs.from_attrs(with_field(params, param, start), branch.attrs)
+    u = map_args.scale(jnp.asarray(branch.special_state.values[index]),
+                       float(branch.special_value.values[index]))  # fmt: skip
+    args = (map_args, jnp.asarray(float(start)), jnp.asarray(float(stop)))
+    curve = continue_branch(curve_residual, jnp.append(u, 0.0), 1.0, 1.0, args=args, ds=ds,
+                            ds_max=ds_max, max_points=max_points)  # fmt: skip
+    n = int(curve.n_points)
+    if n == 0:
+        raise ValueError(f"special point {index} did not converge at {param} = {start:g}: "
+                         f"max residual {float(curve.start_residual):.3g}")  # fmt: skip
+    rows = np.asarray(curve.u)[:n]
+    states, values = jax.vmap(map_args.unscale)(jnp.asarray(rows[:, :-1]))
+    second = float(start) + rows[:, -1] * (float(stop) - float(start))
+    return xr.Dataset(
+        {first: ("point", np.asarray(values), {"units": AXIS_UNITS.get(first, "")}),
+         "special_state": (("point", "state"), np.asarray(states))},
+        coords={param: ("point", second, {"units": AXIS_UNITS.get(param, "")}),
+                "state": list(STATE_NAMES)},
+        attrs={"kind": kind, "branch_param": first, "param": param,
+               "reached_stop": int(bool(curve.reached_stop))},
+    )  # fmt: skip
