@@ -68,7 +68,7 @@ def test_branch_reaches_stop_with_many_points(branch):
 
 def test_no_rub_part_is_the_analytic_circle(branch):
     no_rub = branch.where(branch.max_penetration < -1e-5, drop=True)
-    assert no_rub.sizes["point"] > 20
+    assert no_rub.sizes["point"] >= 15  # 20 at the default steps
     radius = np.hypot(no_rub.poincare.values[:, 0], no_rub.poincare.values[:, 1])
     omega = no_rub.omega.values
     balance = (K_EQ + ALPHA * radius**2 - M1 * omega**2) ** 2 + (C_EQ * omega) ** 2

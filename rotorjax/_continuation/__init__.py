@@ -12,6 +12,7 @@ from ._detect import SPECIAL_POINTS as SPECIAL_POINTS
 from ._detect import SpecialPoint as SpecialPoint
 from ._detect import locate_special_points as locate_special_points
 from ._points import DIFFERENTIABLE_POINTS as DIFFERENTIABLE_POINTS
+from ._points import continue_special_point as continue_special_point
 from ._points import special_point_value as special_point_value
 from ._rotor import MapArgs as MapArgs
 from ._rotor import PeriodicOrbitResidual as PeriodicOrbitResidual
