@@ -348,3 +348,18 @@ def test_two_parameter_grazing_curve_follows_the_analytic_first_touch(branch):
         omega_g = analytic_grazing_speed(loaded)
         assert abs(omega - omega_g) < smoothing_explains(omega_g, loaded)
     assert np.all(np.diff(inside.omega.values) < 0)  # axial load lowers the first touch
+
+
+@pytest.mark.parametrize("omega", [120.0, 430.0])  # no contact; a stable full annular rub
+def test_exact_and_smoothed_laws_give_the_same_multipliers_away_from_grazing(branch, omega):
+    point = branch.isel(point=int(np.argmin(np.abs(branch.omega.values - omega))))
+    # Newton to 1e-10 relative: at 430 rad/s the state holds velocities of 6 m/s, and the
+    # default 1e-12 is below the map's rounding there (residual 2e-14 m/s).
+    exact = rj.find_periodic_orbit(PARAMS, float(point.omega), point.poincare.values,
+                                   contact="exact", rtol=1e-10, atol=1e-13)  # fmt: skip
+    assert bool(exact.converged)
+    # The smoothed law differs from the exact one only within ε = 1 µm of the contact's
+    # stage boundaries, which these orbits do not come near.
+    np.testing.assert_allclose(np.asarray(exact.y0), point.poincare.values, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(np.abs(np.asarray(exact.multipliers)),
+                               np.abs(point.multipliers.values), atol=1e-6)  # fmt: skip
