@@ -76,22 +76,56 @@ def first_true(values, mask):
     return float(values[mask].min()) if mask.any() else None
 
 
+def branch_settings(quick: bool) -> dict:
+    """`rj.continuation` keywords of a study's synchronous branch: coarser steps when quick."""
+    return dict(steps_per_rev=128, ds_max=0.1, max_points=400) if quick else {}
+
+
 def diagram(params: rj.RotorParams, out: Path, stem: str, title: str, quick: bool,
-            **range_kwargs) -> dict:  # fmt: skip
+            branch: bool = False, **range_kwargs) -> dict:  # fmt: skip
     """A bifurcation diagram against ω, coloured by motion type: writes `stem`.nc and .png and
-    returns the motion counts, the converged share and the first speed with contact."""
+    returns the motion counts, the converged share and the first speed with contact. With
+    `branch`, the synchronous orbit continued over the same range (`rj.continuation`, from
+    the lowest speed) is drawn over it, stable solid and unstable dashed, and its special
+    points are returned too."""
     settings = diagram_settings(quick, **range_kwargs)
     values = settings.pop("values")
     ds = rj.bifurcation(params, values, **settings)
     ds.to_netcdf(out / f"{stem}.nc", engine="h5netcdf")
     fig, ax = rj.plot_bifurcation(ds, color_by="motion")
-    ax.set_title(title)
-    fig.savefig(out / f"{stem}.png", dpi=110)
-    pyplot().close(fig)
-    return {
+    result = {
         "motion_counts": rj.class_counts(ds, "motion"),
         "converged_share": float(ds.converged.mean()),
         "first_contact_omega": first_true(ds.omega.values, ds.max_penetration.values[:, 0] > 0),
+    }
+    if branch:
+        result["branch"] = _overlay_branch(params, values, ax, quick)
+    ax.set_title(title)
+    fig.savefig(out / f"{stem}.png", dpi=110)
+    pyplot().close(fig)
+    return result
+
+
+def _overlay_branch(params, values, ax, quick):
+    """The synchronous branch over `values`' range drawn on `ax`; its special points, or
+    the reason there is no branch (a seed that did not converge is reported, not raised)."""
+    try:
+        branch = rj.continuation(params, "omega", float(values.min()), float(values.max()),
+                                 **branch_settings(quick))  # fmt: skip
+    except ValueError as error:
+        return {"error": str(error)}
+    rj.plot_branch(branch, y="strobe", state="y1", ax=ax)
+    return {
+        "n_points": int(branch.sizes["point"]),
+        "special_points": [
+            {"type": str(kind), "omega": float(value), "stable_after": bool(after)}
+            for kind, value, after in zip(
+                branch.special_type.values,
+                branch.special_value.values,
+                branch.stable_after.values,
+                strict=True,
+            )
+        ],
     }
 
 

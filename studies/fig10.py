@@ -11,8 +11,10 @@ def figure(out, quick=False) -> dict:
     out = output_folder(out)
     kw = dict(omega_min=100.0, omega_max=200.0, n_full=201)
     return {
-        "a": diagram(rj.RotorParams(), out, "fig10a", "(a) β = 0", quick, **kw),
-        "b": diagram(rj.RotorParams(beta=BETA_LOADED), out, "fig10b", "(b) β = 0.5", quick, **kw),
+        "a": diagram(rj.RotorParams(), out, "fig10a", "(a) β = 0", quick, True, **kw),
+        "b": diagram(
+            rj.RotorParams(beta=BETA_LOADED), out, "fig10b", "(b) β = 0.5", quick, True, **kw
+        ),
     }
 
 

@@ -16,6 +16,7 @@ def figure(out, quick=False) -> dict:
             f"fig14_{k / 1e6:g}MNm",
             f"β = 0.5, k_s = {k / 1e6:g} MN/m",
             quick,
+            branch=True,
         )
         for k in SUPPORT_STIFFNESSES
     }
