@@ -4,6 +4,7 @@ figures and the runner that writes `summary.json`."""
 import argparse
 import importlib
 import json
+import warnings
 from pathlib import Path
 
 import equinox as eqx
@@ -110,13 +111,16 @@ def _overlay_branch(params, values, ax, quick):
     """The synchronous branch over `values`' range drawn on `ax`; its special points, or
     the reason there is no branch (a seed that did not converge is reported, not raised)."""
     try:
-        branch = rj.continuation(params, "omega", float(values.min()), float(values.max()),
-                                 **branch_settings(quick))  # fmt: skip
+        with warnings.catch_warnings():  # a branch that ends early is reported below
+            warnings.simplefilter("ignore", UserWarning)
+            branch = rj.continuation(params, "omega", float(values.min()), float(values.max()),
+                                     **branch_settings(quick))  # fmt: skip
     except ValueError as error:
         return {"error": str(error)}
     rj.plot_branch(branch, y="strobe", state="y1", ax=ax)
     return {
         "n_points": int(branch.sizes["point"]),
+        "reached_stop": bool(branch.attrs["reached_stop"]),
         "special_points": [
             {"type": str(kind), "omega": float(value), "stable_after": bool(after)}
             for kind, value, after in zip(
