@@ -363,3 +363,18 @@ def test_exact_and_smoothed_laws_give_the_same_multipliers_away_from_grazing(bra
     np.testing.assert_allclose(np.asarray(exact.y0), point.poincare.values, rtol=0, atol=1e-9)
     np.testing.assert_allclose(np.abs(np.asarray(exact.multipliers)),
                                np.abs(point.multipliers.values), atol=1e-6)  # fmt: skip
+
+
+def test_folds_of_the_soft_support_branch_are_passed_with_a_unit_multiplier(branch):
+    # k_s = 2 MN/m: the synchronous rub turns back at 453.19 rad/s and again at 292.40
+    # (REPRODUCTION.md row 19); the same compiled programs as the fixture's branch.
+    soft = continuation(PARAMS.replace(k_s=2e6), "omega", 200.0, 500.0)
+    folds = special(soft, "fold")
+    assert folds.sizes["special_point"] == 2
+    np.testing.assert_allclose(folds.special_value.values, [453.19, 292.40], atol=0.01)
+    for multipliers in folds.special_multipliers.values:
+        closest = multipliers[np.argmin(np.abs(multipliers - 1))]
+        np.testing.assert_allclose(complex(closest), 1.0, atol=1e-6)
+    assert list(folds.stable_before.values) == [True, False]
+    assert list(folds.stable_after.values) == [False, True]
+    assert np.ptp(soft.omega.values) > 0 and soft.omega.values.max() > 453.0  # went round
