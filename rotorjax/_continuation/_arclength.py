@@ -44,12 +44,43 @@ class Branch(eqx.Module):
     start_residual: Float[Array, ""]
 
 
-def evaluate(residual, u, args):
-    """(F(u), F_u(u), aux) from one forward-mode pass (`jax.jacfwd`)."""
-    with_aux = getattr(residual, "with_aux", None)
-    fn = (lambda v: with_aux(v, args)) if with_aux else (lambda v: (residual(v, args), None))
-    jac, (value, aux) = jax.jacfwd(lambda v: (lambda out: (out[0], out))(fn(v)), has_aux=True)(u)
-    return value, jac, aux
+def with_aux(residual):
+    """`residual` as (u, args) → (F, aux): its `with_aux` method, or aux None."""
+    method = getattr(residual, "with_aux", None)
+    return method if method else (lambda u, args: (residual(u, args), None))
+
+
+def newton(system, u0, args, rtol, atol, max_newton):
+    """Newton from u0 on a square system(u, args) → (G(u), aux) = 0: G_u by `jax.jacfwd`
+    (one forward pass gives G, G_u and aux), the update by lineax's LU. (optimistix's
+    `Newton` materialises G_u from `jax.linearize`, about 6× dearer for a stroboscopic map
+    of a few hundred RK4 steps.) Converged when the last update is below
+    atol + rtol max|u|.
+
+    **Returns:** (u, converged, G_u, G, aux), the last three at the last iterate before u
+    (within the tolerance of it).
+    """
+    value0, aux0 = jax.eval_shape(system, u0, args)
+    zeros = lambda s: jnp.zeros(s.shape, s.dtype)  # noqa: E731
+
+    def cond(carry):
+        _, k, converged, failed, *_ = carry
+        return (k < max_newton) & ~converged & ~failed
+
+    def body(carry):
+        u, k, *_ = carry
+        jac, (value, aux) = jax.jacfwd(lambda v: (lambda out: (out[0], out))(system(v, args)),
+                                       has_aux=True)(u)  # fmt: skip
+        update = lx.linear_solve(lx.MatrixLinearOperator(jac), value, lx.LU(), throw=False).value
+        u_new = u - update
+        converged = jnp.max(jnp.abs(update)) <= atol + rtol * jnp.max(jnp.abs(u_new))
+        return u_new, k + 1, converged, ~jnp.all(jnp.isfinite(u_new)), jac, value, aux
+
+    init = (u0, jnp.asarray(0), jnp.asarray(False), jnp.asarray(False),
+            jnp.zeros((u0.shape[0], u0.shape[0]), u0.dtype), zeros(value0),
+            jax.tree.map(zeros, aux0))  # fmt: skip
+    u, _, converged, failed, jac, value, aux = jax.lax.while_loop(cond, body, init)
+    return u, converged & ~failed, jac, value, aux
 
 
 def tangent_from(jac, previous):
@@ -62,39 +93,19 @@ def tangent_from(jac, previous):
 
 
 def correct(residual, u_pred, t, rtol, atol, max_newton, args=None):
-    """Newton from `u_pred` on F(u) = 0 and t · (u − u_pred) = 0.
-
-    Each iteration takes F_u by `jax.jacfwd` and solves with lineax's LU. (optimistix's
-    `Newton` materialises F_u from `jax.linearize`, about 6× dearer for a stroboscopic map
-    of a few hundred RK4 steps.) Converged when the last update is below
-    atol + rtol max|u|.
+    """Newton (`newton`) from `u_pred` on F(u) = 0 and t · (u − u_pred) = 0.
 
     **Returns:** (u, converged, F_u, aux, max |F|), the last three at the last iterate
     before u (within the tolerance of it).
     """
-    _, jac0, aux0 = jax.eval_shape(lambda v: evaluate(residual, v, args), u_pred)
-    zeros = lambda s: jnp.zeros(s.shape, s.dtype)  # noqa: E731
+    fn = with_aux(residual)
 
-    def cond(carry):
-        _, k, converged, failed, *_ = carry
-        return (k < max_newton) & ~converged & ~failed
+    def bordered(u, args):
+        value, aux = fn(u, args)
+        return jnp.append(value, jnp.dot(t, u - u_pred)), aux
 
-    def body(carry):
-        u, k, *_ = carry
-        value, jac, aux = evaluate(residual, u, args)
-        norm = jnp.max(jnp.abs(value))
-        value = jnp.concatenate([value, jnp.dot(t, u - u_pred)[None]])
-        matrix = lx.MatrixLinearOperator(jnp.concatenate([jac, t[None, :]], axis=0))
-        update = lx.linear_solve(matrix, value, lx.LU(), throw=False).value
-        u_new = u - update
-        converged = jnp.max(jnp.abs(update)) <= atol + rtol * jnp.max(jnp.abs(u_new))
-        failed = ~jnp.all(jnp.isfinite(u_new))
-        return u_new, k + 1, converged, failed, jac, aux, norm
-
-    init = (u_pred, jnp.asarray(0), jnp.asarray(False), jnp.asarray(False), zeros(jac0),
-            jax.tree.map(zeros, aux0), jnp.asarray(jnp.inf))  # fmt: skip
-    u, _, converged, failed, jac, aux, norm = jax.lax.while_loop(cond, body, init)
-    return u, converged & ~failed, jac, aux, norm
+    u, converged, jac, value, aux = newton(bordered, u_pred, args, rtol, atol, max_newton)
+    return u, converged, jac[:-1], aux, jnp.max(jnp.abs(value[:-1]))
 
 
 def continue_branch(
@@ -133,7 +144,8 @@ def _continue(residual, args, u0, direction, lam_stop, ds, ds_min, ds_max, rtol,
     # The first pass of the loop corrects the start at fixed λ (t = e_λ, from u0 itself),
     # so that the program holds the corrector once.
     first = jnp.zeros_like(u0).at[-1].set(jnp.sign(direction))
-    _, jac0, aux0 = jax.eval_shape(lambda v: evaluate(residual, v, args), u0)
+    value0, aux0 = jax.eval_shape(with_aux(residual), u0, args)
+    jac0 = jax.ShapeDtypeStruct((*value0.shape, *u0.shape), u0.dtype)
 
     def rows(x):
         return jnp.zeros((max_points, *x.shape), x.dtype)

@@ -13,8 +13,9 @@ from jaxtyping import ArrayLike, Float
 
 from .._analysis import MAP_CONTACTS
 from .._contact import DEFAULT_EPSILON
+from .._grid import check_axes
 from .._params import NUMERIC_FIELDS, RotorParams, with_field
-from .._simulate import check_omega, check_rk4_stability, check_state
+from .._simulate import check_omega, check_state
 from .._variables import AXIS_UNITS
 from .._vector_field import STATE_NAMES
 from ._arclength import continue_branch
@@ -40,18 +41,6 @@ _EXTRA_TESTS = (("grazing", grazing_test), ("contact_loss", contact_loss_test))
 _PARAMS = ("omega", "E_coating", *NUMERIC_FIELDS)
 
 
-def _checked_value(params, param, value, name):
-    """`params` with `param` = `value` validated (`RotorParams`' own checks), or a clear error."""
-    if param == "omega":
-        check_omega(value)
-        return params
-    try:
-        fields = {"E1": value, "E2": value} if param == "E_coating" else {param: value}
-        return params.replace(**fields)
-    except ValueError as error:
-        raise ValueError(f"{name} = {value!r} for {param!r}: {error}") from None
-
-
 def check_continuation(params, param, start, stop, omega, period, contact, steps_per_rev):
     """Refuse bad input before any compute: an unknown parameter, start = stop, a period
     below 1, an unknown contact, or values outside the fields' ranges."""
@@ -74,10 +63,12 @@ def check_continuation(params, param, start, stop, omega, period, contact, steps
         )
     if param != "omega" and omega is None:
         raise ValueError(f"omega is required when param = {param!r}: the speed (rad/s)")
-    for name, value in (("start", start), ("stop", stop)):
-        checked = _checked_value(params, param, value, name)
-        check_rk4_stability(checked, min(start, stop) if param == "omega" else omega,
-                            steps_per_rev)  # fmt: skip
+    for name, value in (("start", start), ("stop", stop)):  # grid's checks, value by value
+        axes = {"omega": [value]} if param == "omega" else {"omega": [omega], param: [value]}
+        try:
+            check_axes(params, axes, rk4_steps=steps_per_rev)
+        except ValueError as error:
+            raise ValueError(f"{name} = {value!r} for {param!r}: {error}") from None
     return start, stop
 
 

@@ -18,11 +18,10 @@ across the first point's tangent, until σ (the fraction of the secant) is withi
 import equinox as eqx
 import jax
 import jax.numpy as jnp
-import lineax as lx
 import numpy as np
 from jaxtyping import Array, Complex, Float
 
-from ._arclength import Branch, correct, tangent_from
+from ._arclength import Branch, correct, newton, tangent_from
 
 SPECIAL_POINTS = ("fold", "period_doubling", "neimark_sacker", "branch_point")
 
@@ -52,16 +51,20 @@ def by_modulus(mu):
     return mu[jnp.argsort(-jnp.abs(mu))]
 
 
+def bialternate_product(mu):
+    """∏_{i<j} (μ_i μ_j − 1), real: zero where a pair of multipliers has μ_i μ_j = 1."""
+    i, j = np.triu_indices(mu.shape[0], 1)
+    return jnp.real(jnp.prod(mu[i] * mu[j] - 1)) if i.size else jnp.asarray(1.0)
+
+
 def point_tests(jac, t, aux, extra_tests=()):
     """The test functions (`SPECIAL_POINTS`, then `extra_tests` of `aux`) at a point with
     F_u = `jac` and tangent t, and the multipliers there (eigenvalues of M = F_x + I)."""
     n = jac.shape[0]
     m = jac[:, :n] + jnp.eye(n)
     mu = jnp.linalg.eigvals(m)
-    i, j = np.triu_indices(n, 1)
-    bialternate = jnp.real(jnp.prod(mu[i] * mu[j] - 1)) if i.size else jnp.asarray(1.0)
     eye = jnp.eye(n)
-    tests = [t[-1], jnp.linalg.det(m + eye), bialternate, jnp.linalg.det(m - eye)]
+    tests = [t[-1], jnp.linalg.det(m + eye), bialternate_product(mu), jnp.linalg.det(m - eye)]
     tests += [test(aux) for _, test in extra_tests]
     return jnp.stack(tests), by_modulus(mu)
 
@@ -113,29 +116,16 @@ def _locate(residual, u_a, u_b, t_a, f_a, f_b, which, args, extra_tests, rtol, a
 
 
 def solve_defining_system(residual, u0, test, args, rtol, atol, max_newton):
-    """Newton (`jax.jacfwd`, lineax LU) on G(u) = [F(u); test(aux(u))] = 0 from u0, for a test
-    of the residual's auxiliary output: (u, converged, multipliers there)."""
+    """Newton (`newton`) on G(u) = [F(u); test(aux(u))] = 0 from u0, for a test of the
+    residual's auxiliary output: (u, converged, multipliers there)."""
     n = u0.shape[0] - 1
 
     def defining(v, args):
         value, aux = residual.with_aux(v, args)
-        return jnp.append(value, test(aux))
+        return jnp.append(value, test(aux)), aux
 
-    def cond(carry):
-        _, k, converged, failed, _ = carry
-        return (k < max_newton) & ~converged & ~failed
-
-    def body(carry):
-        u, k, *_ = carry
-        jac, value = jax.jacfwd(lambda v: (lambda g: (g, g))(defining(v, args)), has_aux=True)(u)
-        update = lx.linear_solve(lx.MatrixLinearOperator(jac), value, lx.LU(), throw=False).value
-        u_new = u - update
-        converged = jnp.max(jnp.abs(update)) <= atol + rtol * jnp.max(jnp.abs(u_new))
-        return u_new, k + 1, converged, ~jnp.all(jnp.isfinite(u_new)), jac[:n]
-
-    init = (u0, jnp.asarray(0), jnp.asarray(False), jnp.asarray(False), jnp.zeros((n, n + 1)))
-    u, _, converged, failed, jac = jax.lax.while_loop(cond, body, init)
-    return u, converged & ~failed, by_modulus(jnp.linalg.eigvals(jac[:, :n] + jnp.eye(n)))
+    u, converged, jac, *_ = newton(defining, u0, args, rtol, atol, max_newton)
+    return u, converged, by_modulus(jnp.linalg.eigvals(jac[:n, :n] + jnp.eye(n)))
 
 
 def locate_special_points(

@@ -16,23 +16,18 @@ from .._params import NUMERIC_FIELDS, RotorParams, with_field
 from .._variables import AXIS_UNITS
 from .._vector_field import STATE_NAMES
 from ._arclength import continue_branch
+from ._detect import bialternate_product
 from ._rotor import MapArgs, PeriodicOrbitResidual, residual_from_attrs
 
 #: The test function g of each differentiable special point, of (M = F_x + I, features).
 _TESTS = {
     "fold": lambda m, features: jnp.linalg.det(m - jnp.eye(m.shape[0])),
     "period_doubling": lambda m, features: jnp.linalg.det(m + jnp.eye(m.shape[0])),
-    "neimark_sacker": lambda m, features: _bialternate(m),
+    "neimark_sacker": lambda m, features: bialternate_product(jnp.linalg.eigvals(m)),
     "grazing": lambda m, features: features.max_penetration,
     "contact_loss": lambda m, features: features.min_penetration,
 }
 DIFFERENTIABLE_POINTS = tuple(_TESTS)
-
-
-def _bialternate(m):
-    mu = jnp.linalg.eigvals(m)
-    i, j = np.triu_indices(m.shape[0], 1)
-    return jnp.real(jnp.prod(mu[i] * mu[j] - 1))
 
 
 def _defining_system(residual: PeriodicOrbitResidual, kind: str):
