@@ -35,12 +35,15 @@ def _defining_system(residual: PeriodicOrbitResidual, kind: str):
     uses_monodromy = kind not in ("grazing", "contact_loss")
 
     def defining(u, args):
-        value, features = residual.with_aux(u, args)
-        m = None
-        if uses_monodromy:
-            n = u.shape[0] - 1
-            m = jax.jacfwd(residual)(u, args)[:, :n] + jnp.eye(n)
-        return jnp.append(value, test(m, features))
+        if not uses_monodromy:
+            value, features = residual.with_aux(u, args)
+            return jnp.append(value, test(None, features))
+        # F, F_u and the features from one forward pass over the orbit.
+        n = u.shape[0] - 1
+        jac, (value, features) = jax.jacfwd(
+            lambda v: (lambda out: (out[0], out))(residual.with_aux(v, args)), has_aux=True
+        )(u)
+        return jnp.append(value, test(jac[:, :n] + jnp.eye(n), features))
 
     return defining
 
