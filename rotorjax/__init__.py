@@ -29,6 +29,13 @@ from ._analysis import full_spectrum as full_spectrum
 from ._analysis import lyapunov_exponent as lyapunov_exponent
 from ._analysis import map_lyapunov_exponent as map_lyapunov_exponent
 from ._analysis import whirl_direction as whirl_direction
+from ._basins import FAILED as FAILED
+from ._basins import UNSETTLED as UNSETTLED
+from ._basins import WHIRLS as WHIRLS
+from ._basins import attractor_name as attractor_name
+from ._basins import basins as basins
+from ._basins import disc_displacement_grid as disc_displacement_grid
+from ._basins import random_disturbances as random_disturbances
 from ._bifurcation import bifurcation as bifurcation
 from ._bifurcation import class_counts as class_counts
 from ._bifurcation import initial_states as initial_states
