@@ -6,84 +6,19 @@ import sys
 
 import numpy as np
 
-
-def _params_from(args):
-    from ._params import RotorParams
-
-    fields = {"beta": args.beta}
-    if args.k_s is not None:
-        fields["k_s"] = args.k_s
-    if getattr(args, "k_h_convention", None):
-        fields["k_h_convention"] = args.k_h_convention
-    params = RotorParams(**fields)
-    if args.E_coating is not None:
-        params = params.replace(E1=args.E_coating, E2=args.E_coating)
-    return params
-
-
-def _add_model_options(p):
-    p.add_argument("--beta", type=float, default=0.0, help="axial load ratio N/P0 (default 0)")
-    p.add_argument("--E-coating", type=float, default=None, help="coating modulus E1=E2, Pa")
-    p.add_argument("--k-s", type=float, default=None, help="casing support stiffness, N/m")
-    p.add_argument(
-        "--k-h-convention", choices=("internal", "external"), default=None,
-        help="Hertz radius convention (SPEC §2.1, default internal)",
-    )  # fmt: skip
-    p.add_argument("--json", action="store_true", help="print JSON")
-
-
-#: The solver settings each command takes as flags (all from `SolverConfig`).
-SOLVE_FLAGS = ("n_transient", "n_record", "samples_per_rev", "steps_per_rev", "contact",
-               "adaptive", "epsilon", "rtol", "atol", "max_steps", "max_events")  # fmt: skip
-_ADAPTIVE = {"auto": None, "yes": True, "no": False}
-
-
-def _add_solver_options(p, names=SOLVE_FLAGS, defaults=None):
-    """Add a flag for each `SolverConfig` setting in `names`: its default, type and help
-    come from `SolverConfig` (or `defaults`, where a command has its own)."""
-    from ._solver import CONTACT_MODES, SOLVER_DEFAULTS, SOLVER_HELP
-
-    defaults = {**SOLVER_DEFAULTS, **(defaults or {})}
-    for name in names:
-        flag = "--" + name.replace("_", "-")
-        default, info = defaults[name], SOLVER_HELP[name]
-        units = f", {info['units']}" if info["units"] else ""
-        text = info["help"] + units + ("" if default is None else f" (default: {default})")
-        if name == "contact":
-            p.add_argument(flag, choices=CONTACT_MODES, default=default, help=text)
-        elif name == "adaptive":
-            p.add_argument(
-                flag, choices=tuple(_ADAPTIVE), default="auto",
-                help="adaptive steps (auto: the mode's default; 'exact' with 'no': fixed RK4 "
-                "steps, each contact change located)",
-            )  # fmt: skip
-        elif name in ("steps_per_rev", "max_steps") or isinstance(default, int):
-            p.add_argument(flag, type=int, default=default, help=text)
-        else:
-            p.add_argument(flag, type=float, default=default, help=text)
-    p.set_defaults(solver_flags=tuple(names))
-
-
-def _solver_kwargs(args):
-    """The `SolverConfig` settings given on the command line."""
-    settings = {name: getattr(args, name) for name in args.solver_flags}
-    if "adaptive" in settings:
-        settings["adaptive"] = _ADAPTIVE[settings["adaptive"]]
-    return settings
-
-
-def _emit(out: dict, as_json: bool, number_format: str = "") -> None:
-    """Print `out` as one JSON line or as aligned `key  value` lines."""
-    if as_json:
-        print(json.dumps(out))
-        return
-    width = max(len(key) for key in out)
-    for key, value in out.items():
-        print(f"{key:>{width}s}  {value:{number_format}}")
+from ._options import (
+    add_model_options,
+    add_solver_options,
+    check_writable,
+    emit,
+    params_from,
+    solver_kwargs,
+)
+from ._structure import add_basins_parser, add_continuation_parser
 
 
 def _cmd_info(args):
-    params = _params_from(args)
+    params = params_from(args)
     p1, p2 = params.stage_thresholds
     info = {
         "beta": float(params.beta), "P0_N": float(params.P0), "N_N": float(params.N),
@@ -91,17 +26,17 @@ def _cmd_info(args):
         "natural_frequency_rad_per_s": float(params.natural_frequency),
         "k_h_N_per_m1.5": float(params.k_h), "p1_m": float(p1), "p2_m": float(p2),
     }  # fmt: skip
-    _emit(info, args.json, number_format=".6g")
+    emit(info, args.json, number_format=".6g")
 
 
 def _cmd_simulate(args):
-    from ._classify import classify, lyapunov_scheme_name
-    from ._simulate import check_omega, check_rk4_stability, simulate
-    from ._solver import SolverConfig
-    from ._variables import class_name, json_key
+    from .._classify import classify, lyapunov_scheme_name
+    from .._simulate import check_omega, check_rk4_stability, simulate
+    from .._solver import SolverConfig
+    from .._variables import class_name, json_key
 
-    params = _params_from(args)
-    settings = _solver_kwargs(args)
+    params = params_from(args)
+    settings = solver_kwargs(args)
     cfg = SolverConfig(**settings).resolved()
     motion = args.n_record >= 2
     check_rk4_stability(params, check_omega(args.omega), cfg.rk4_steps_to_check(motion))
@@ -135,7 +70,7 @@ def _simulate_plots(sol, params, out_dir):
     import matplotlib
 
     matplotlib.use("Agg")
-    from ._plots import plot_orbit, plot_spectrum, plot_waveform
+    from .._plots import plot_orbit, plot_spectrum, plot_waveform
 
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
@@ -153,17 +88,17 @@ def _cmd_bifurcation(args):
     import matplotlib
 
     matplotlib.use("Agg")
-    from ._bifurcation import bifurcation, class_counts
-    from ._plots import plot_bifurcation
+    from .._bifurcation import bifurcation, class_counts
+    from .._plots import plot_bifurcation
 
-    params = _params_from(args)
+    params = params_from(args)
     out = Path(args.out)
-    _check_writable(out)
+    check_writable(out)
     omegas = np.linspace(args.omega_min, args.omega_max, args.n)
     ds = bifurcation(
         params, omegas, ics=args.ics, continuation=args.continuation,
         lyapunov=not args.no_lyapunov, n_lyapunov=args.n_lyapunov,
-        batch_size=args.batch_size, progress=not args.json, **_solver_kwargs(args),
+        batch_size=args.batch_size, progress=not args.json, **solver_kwargs(args),
     )  # fmt: skip
     stem = f"bifurcation_beta{args.beta:g}"
     ds.attrs.update(beta=args.beta, command=" ".join(sys.argv))
@@ -179,90 +114,15 @@ def _cmd_bifurcation(args):
     }
     if "motion" in ds:
         summary["motion_counts"] = class_counts(ds, "motion")
-    _emit(summary, args.json)
-
-
-def _cmd_continuation(args):
-    from pathlib import Path
-
-    from ._continuation import continuation
-
-    params = _params_from(args)
-    if args.out is not None:
-        _check_writable(args.out)
-    ds = continuation(
-        params, args.param, args.start, args.stop, omega=args.omega, period=args.period,
-        contact=args.contact, steps_per_rev=args.steps_per_rev, epsilon=args.epsilon,
-        ds_max=args.ds_max, max_points=args.max_points,
-    )  # fmt: skip
-    summary = {"param": args.param, "n_points": int(ds.sizes["point"]),
-               "reached_stop": bool(ds.attrs["reached_stop"]), "special_points": []}  # fmt: skip
-    for k in range(ds.sizes["special_point"]):
-        multipliers = ds.special_multipliers.values[k]
-        summary["special_points"].append({
-            "type": str(ds.special_type.values[k]), "param": args.param,
-            "value": float(ds.special_value.values[k]),
-            "multipliers": [[float(m.real), float(m.imag)] for m in multipliers],
-            "stable_before": bool(ds.stable_before.values[k]),
-            "stable_after": bool(ds.stable_after.values[k]),
-            "frequency_ratio": _finite_or_none(ds.frequency_ratio.values[k]),
-        })  # fmt: skip
-    if args.out is not None:
-        import matplotlib
-
-        matplotlib.use("Agg")
-        from ._plots import plot_branch
-
-        out, stem = Path(args.out), f"continuation_{args.param}_beta{args.beta:g}"
-        ds.attrs.update(beta=args.beta, command=" ".join(sys.argv))
-        _real_parts(ds).to_netcdf(out / f"{stem}.nc", engine="h5netcdf")
-        fig, _ = plot_branch(ds)
-        fig.savefig(out / f"{stem}.png", dpi=150)
-        summary.update(dataset=str(out / f"{stem}.nc"), figure=str(out / f"{stem}.png"))
-    _emit(summary, args.json)
-
-
-def _continuation_defaults():
-    """`continuation`'s keyword defaults, read from its signature (one source of truth)."""
-    import inspect
-
-    from ._continuation import continuation
-
-    return {name: p.default for name, p in inspect.signature(continuation).parameters.items()}
-
-
-def _finite_or_none(x):
-    return float(x) if np.isfinite(x) else None
-
-
-def _real_parts(ds):
-    """`ds` with each complex variable as two real ones (`<name>_real`, `<name>_imag`), which
-    netCDF can hold."""
-    for name in [n for n in ds.data_vars if np.iscomplexobj(ds[n].values)]:
-        ds = ds.assign({f"{name}_real": ds[name].real, f"{name}_imag": ds[name].imag})
-        ds = ds.drop_vars(name)
-    return ds
-
-
-def _check_writable(path):
-    from pathlib import Path
-
-    path = Path(path)
-    try:
-        path.mkdir(parents=True, exist_ok=True)
-        probe = path / ".rotorjax-write-test"
-        probe.touch()
-        probe.unlink()
-    except OSError as error:
-        raise ValueError(f"--out {str(path)!r} is not writable: {error.strerror}") from None
+    emit(summary, args.json)
 
 
 def _cmd_first_rub(args):
-    from ._grid import first_rub_speed
+    from .._grid import first_rub_speed
 
-    params = _params_from(args)
+    params = params_from(args)
     omegas = np.arange(args.omega_min, args.omega_max + args.step / 2, args.step)
-    speed, _ = first_rub_speed(params, omegas, **_solver_kwargs(args))
+    speed, _ = first_rub_speed(params, omegas, **solver_kwargs(args))
     out = {"beta": args.beta, "first_rub_omega": None if np.isnan(speed) else speed}
     if args.json:
         print(json.dumps(out))
@@ -273,23 +133,23 @@ def _cmd_first_rub(args):
 
 
 def _cmd_sensitivity(args):
-    from ._sensitivity import sensitivity
+    from .._sensitivity import sensitivity
 
-    params = _params_from(args)
+    params = params_from(args)
     wrt = tuple(name.strip() for name in args.wrt.split(",") if name.strip())
     sens = sensitivity(
         params, args.omega, response=args.response, wrt=wrt, method=args.method,
-        n_lyapunov=args.n_lyapunov, **_solver_kwargs(args),
+        n_lyapunov=args.n_lyapunov, **solver_kwargs(args),
     )  # fmt: skip
     out = {"omega": args.omega, "beta": args.beta, **sens.as_dict()}
-    _emit(out, args.json)
+    emit(out, args.json)
 
 
 def _cmd_calibrate(args):
-    from ._calibrate import calibrate, read_curve
-    from ._fe import fe_curve
+    from .._calibrate import calibrate, read_curve
+    from .._fe import fe_curve
 
-    params = _params_from(args)
+    params = params_from(args)
     fit = tuple(name.strip() for name in args.fit.split(",") if name.strip())
     if args.curve is not None:
         curve, source = read_curve(args.curve), args.curve
@@ -313,8 +173,8 @@ def _cmd_calibrate(args):
 def _cmd_grid(args):
     import signal
 
-    from ._runner import run_grid_study
-    from ._study import load_grid_study
+    from .._runner import run_grid_study
+    from .._study import load_grid_study
 
     study = load_grid_study(args.study)
 
@@ -335,13 +195,13 @@ def _cmd_grid(args):
         raise SystemExit(130) from None
     finally:
         signal.signal(signal.SIGTERM, previous)
-    _emit(summary, args.json)
+    emit(summary, args.json)
 
 
 def build_parser() -> argparse.ArgumentParser:
     """The `rotorjax` argument parser."""
-    from ._classify import N_LYAPUNOV
-    from ._sensitivity import SENSITIVITY_DEFAULTS
+    from .._classify import N_LYAPUNOV
+    from .._sensitivity import SENSITIVITY_DEFAULTS
 
     parser = argparse.ArgumentParser(
         prog="rotorjax", description="Rotor-casing system under axial load and radial rub.",
@@ -358,26 +218,26 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", required=True)
 
     p = sub.add_parser("info", help="derived model quantities (k_eq, alpha, k_h, stages)")
-    _add_model_options(p)
+    add_model_options(p)
     p.set_defaults(func=_cmd_info)
 
     p = sub.add_parser("simulate", help="one trajectory and its contact diagnostics")
     p.add_argument("--omega", type=float, required=True, help="rotational speed, rad/s")
-    _add_model_options(p)
-    _add_solver_options(p)
+    add_model_options(p)
+    add_solver_options(p)
     p.add_argument("--n-lyapunov", type=int, default=N_LYAPUNOV,
                    help="revolutions for the exponent")  # fmt: skip
     p.add_argument("--plot", metavar="DIR", default=None, help="write orbit, waveform, spectrum")
     p.set_defaults(func=_cmd_simulate)
 
     p = sub.add_parser("bifurcation", help="bifurcation diagram over omega (dataset and PNG)")
-    _add_model_options(p)
+    add_model_options(p)
     p.add_argument("--omega-min", type=float, default=100.0)
     p.add_argument("--omega-max", type=float, default=900.0)
     p.add_argument("--n", type=int, default=401, help="number of speeds")
     p.add_argument("--ics", type=int, default=1, help="initial states per speed (rest first)")
     p.add_argument("--continuation", choices=("up", "down"), default=None)
-    _add_solver_options(p)
+    add_solver_options(p)
     p.add_argument("--no-lyapunov", action="store_true", help="skip exponents and motion types")
     p.add_argument("--n-lyapunov", type=int, default=N_LYAPUNOV,
                    help="revolutions for the exponent")  # fmt: skip
@@ -385,29 +245,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", default="out", help="output folder (default ./out)")
     p.set_defaults(func=_cmd_bifurcation)
 
-    p = sub.add_parser("continuation", help="a branch of periodic orbits, its stability and "
-                       "special points")  # fmt: skip
-    _add_model_options(p)
-    p.add_argument("--param", default="omega",
-                   help="omega, E_coating or a RotorParams field (default omega)")  # fmt: skip
-    p.add_argument("--start", type=float, required=True, help="start value (param's units)")
-    p.add_argument("--stop", type=float, required=True, help="stop value (param's units)")
-    p.add_argument("--omega", type=float, default=None, help="speed when param is not omega")
-    p.add_argument("--period", type=int, default=1, help="revolutions per period (default 1)")
-    p.add_argument("--contact", choices=("smooth", "exact", "paper"), default="smooth")
-    defaults = _continuation_defaults()
-    for name, kind, text in (("steps_per_rev", int, "RK4 steps a revolution"),
-                             ("epsilon", float, "smoothing width, m"),
-                             ("ds_max", float, "largest arclength step (scaled units)"),
-                             ("max_points", int, "most branch points")):  # fmt: skip
-        p.add_argument("--" + name.replace("_", "-"), type=kind, default=defaults[name],
-                       help=f"{text} (default: {defaults[name]})")  # fmt: skip
-    p.add_argument("--out", default=None, help="write the dataset (netCDF) and the plot here")
-    p.set_defaults(func=_cmd_continuation)
+    add_continuation_parser(sub)
+    add_basins_parser(sub)
 
     p = sub.add_parser("first-rub", help="lowest speed with contact, each speed from rest")
-    _add_model_options(p)
-    _add_solver_options(p)
+    add_model_options(p)
+    add_solver_options(p)
     p.add_argument("--omega-min", type=float, default=90.0)
     p.add_argument("--omega-max", type=float, default=160.0)
     p.add_argument("--step", type=float, default=1.0)
@@ -415,14 +258,14 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("sensitivity", help="exact derivatives of a response (E_coating, k_s)")
     p.add_argument("--omega", type=float, required=True, help="rotational speed, rad/s")
-    _add_model_options(p)
+    add_model_options(p)
     p.add_argument("--wrt", default="E_coating,k_s", help="comma-separated parameter names")
     p.add_argument(
         "--response", default="mean_amplitude",
         help="mean_amplitude, max_penetration, max_normal_force or a state name (y1, ...)",
     )  # fmt: skip
     p.add_argument("--method", choices=("auto", "periodic", "trajectory"), default="auto")
-    _add_solver_options(p, ("n_transient", "n_record", "steps_per_rev", "epsilon"),
+    add_solver_options(p, ("n_transient", "n_record", "steps_per_rev", "epsilon"),
                         defaults=SENSITIVITY_DEFAULTS)  # fmt: skip
     p.add_argument("--n-lyapunov", type=int, default=N_LYAPUNOV,
                    help="revolutions for the exponent")  # fmt: skip
@@ -434,7 +277,7 @@ def build_parser() -> argparse.ArgumentParser:
                         help="columns displacement_m, force_N (header required)")  # fmt: skip
     source.add_argument("--reference", choices=("fe",), default="fe",
                         help="the geometrically nonlinear FE shaft (default)")  # fmt: skip
-    _add_model_options(p)
+    add_model_options(p)
     p.add_argument("--fit", default="k_eq,alpha", help="k_eq, alpha, E, r, l (comma-separated)")
     p.add_argument("--max-displacement", type=float, default=0.016, help="FE range, m")
     p.add_argument("--n-points", type=int, default=33, help="FE curve points")
@@ -458,7 +301,7 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv=None) -> int:
     """The `rotorjax` command: parse `argv`, set up the compilation cache, run; returns the
     exit status (2 for bad input)."""
-    from ._platform import cache_dir, use_compilation_cache
+    from .._platform import cache_dir, use_compilation_cache
 
     args = build_parser().parse_args(argv)
     try:

@@ -1,0 +1,32 @@
+"""`rotorjax basins`: one JSON object with an `attractors` list, the dataset and figures."""
+
+import json
+
+import xarray as xr
+
+from rotorjax._cli import main
+
+ARGS = ["basins", "--omega", "500", "--grid", "3", "--radius", "0.03", "--n-transient", "200",
+        "--n-record", "16", "--samples-per-rev", "128", "--no-lyapunov"]  # fmt: skip
+KEYS = {"label", "fraction", "fraction_stderr", "motion", "period", "rub_form", "whirl",
+        "whirl_frequency_ratio", "mean_radius_m"}  # fmt: skip
+
+
+def test_cli_prints_the_attractors_and_writes_the_dataset_and_figures(tmp_path, capsys):
+    assert main([*ARGS, "--json", "--out", str(tmp_path)]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["n_starts"] == 9
+    assert all(KEYS <= set(entry) for entry in out["attractors"])
+    assert sum(entry["fraction"] for entry in out["attractors"]) == 1.0
+    ds = xr.open_dataset(out["dataset"], engine="h5netcdf")
+    # The printed fractions are the dataset's, attractor by attractor.
+    assert [e["fraction"] for e in out["attractors"]] == ds.fraction.values.tolist()
+    assert [e["label"] for e in out["attractors"]] == ds.attractor.values.tolist()
+    assert all((tmp_path / f).stat().st_size > 0 for f in map(str, out["figures"]))
+
+
+def test_cli_refuses_missing_starts_with_status_2(capsys):
+    assert main(["basins", "--omega", "500", "--radius", "0.03"]) == 2
+    assert "--grid N and/or --random M" in capsys.readouterr().err
+    assert main(["basins", "--omega", "500", "--grid", "3", "--radius", "0"]) == 2
+    assert "--radius = 0.0 is not allowed" in capsys.readouterr().err
