@@ -33,8 +33,11 @@ from ._basins import FAILED as FAILED
 from ._basins import UNSETTLED as UNSETTLED
 from ._basins import WHIRLS as WHIRLS
 from ._basins import attractor_name as attractor_name
+from ._basins import basin_fractions as basin_fractions
 from ._basins import basins as basins
 from ._basins import disc_displacement_grid as disc_displacement_grid
+from ._basins import hysteresis as hysteresis
+from ._basins import hysteresis_labels as hysteresis_labels
 from ._basins import random_disturbances as random_disturbances
 from ._bifurcation import bifurcation as bifurcation
 from ._bifurcation import class_counts as class_counts
@@ -70,6 +73,8 @@ from ._grid import grid as grid
 from ._params import RotorParams as RotorParams
 from ._params import with_coating_modulus as with_coating_modulus
 from ._params import with_field as with_field
+from ._plots import plot_basin_fractions as plot_basin_fractions
+from ._plots import plot_basin_image as plot_basin_image
 from ._plots import plot_bifurcation as plot_bifurcation
 from ._plots import plot_branch as plot_branch
 from ._plots import plot_orbit as plot_orbit

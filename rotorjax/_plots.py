@@ -2,6 +2,7 @@
 full spectra."""
 
 import numpy as np
+import xarray as xr
 
 from ._analysis import disc_spectrum
 from ._params import RotorParams
@@ -220,3 +221,140 @@ def plot_spectrum(sol: Solution, *, ax=None, span: float = 5.0):
     ax.set_xlabel("frequency / ω  (− backward, + forward whirl)")
     ax.set_ylabel("amplitude (mm)")
     return fig, ax
+
+
+# --- basins ----------------------------------------------------------------------------------
+
+#: Colours of the special basin classes: unsettled (−1) and failed (−2).
+_SPECIAL_GREYS = {-1: "0.75", -2: "0.4"}
+_SPECIAL_NAMES = {-1: "unsettled", -2: "failed"}
+
+
+def _basin_colour(label):
+    return _SPECIAL_GREYS.get(int(label)) or _category_colours(int(label) + 1)[-1]
+
+
+def plot_basin_fractions(fractions, *, hysteresis=None, ax=None):
+    """Basin fractions against the swept parameter, stacked (the basins curves of
+    Attractors.jl): one band per matched attractor, unsettled and failed in grey on top.
+
+    **Arguments:**
+
+    - `fractions`: a dataset of `basin_fractions`.
+    - `hysteresis`: a dataset of `hysteresis` over the same parameter, or None. Its
+      states are drawn as markers in strips off the bands: the run-up (▲) above 1, the
+      run-down (▼) below 0, each coloured as the attractor it matches
+      (`hysteresis_labels`; white: no match).
+    - `ax`: the matplotlib `Axes` to draw in (None: a new figure).
+
+    **Returns:** (figure, axes): one `PolyCollection` per band (attractors in id order,
+    then unsettled and failed where they occur). The legend sits outside the axes.
+    """
+    from ._basins._sweep import UNMATCHED, hysteresis_labels
+
+    fig, ax = _axes(ax)
+    param = fractions.attrs["param"]
+    x = fractions[param].values
+    order = np.argsort(x, kind="stable")
+    bands = [(int(a), fractions.fraction.sel(attractor=a).values,
+              f"{int(a)}: {fractions.attractor_name.sel(attractor=a).item()}")
+             for a in fractions.attractor.values]  # fmt: skip
+    for code, var in ((-1, "unsettled_fraction"), (-2, "failed_fraction")):
+        if np.any(fractions[var].values > 0):
+            bands.append((code, fractions[var].values, _SPECIAL_NAMES[code]))
+    layers, colours = [b[1][order] for b in bands], [_basin_colour(b[0]) for b in bands]
+    ax.stackplot(x[order], *layers, labels=[b[2] for b in bands], colors=colours,
+                 edgecolor="white", lw=0.5)  # fmt: skip
+    handles = ax.get_legend_handles_labels()[0]
+    if hysteresis is not None:
+        from matplotlib.lines import Line2D
+
+        labels = hysteresis_labels(fractions, hysteresis).values
+        hx = hysteresis[param].values
+        for d, (y, marker, name) in enumerate(((1.05, "^", "run-up"), (-0.05, "v", "run-down"))):
+            colours = ["w" if lab == UNMATCHED else _basin_colour(lab) for lab in labels[d]]
+            ax.scatter(hx, np.full(hx.size, y), c=colours, marker=marker, s=36, clip_on=False,
+                       edgecolors="k", linewidths=0.6, label=f"{name} state")  # fmt: skip
+            where = "above" if y > 0 else "below"
+            handles.append(Line2D([], [], marker=marker, ls="none", mfc="0.5", mec="k",
+                                  label=f"{name} state ({where}; white: no match)"))  # fmt: skip
+        ax.set_ylim(-0.1, 1.1)
+    else:
+        ax.set_ylim(0, 1)
+    if x.size > 1:
+        ax.set_xlim(x.min(), x.max())
+    unit = fractions[param].attrs.get("units", "")
+    ax.set_xlabel(f"{param} ({unit})" if unit else param)
+    ax.set_ylabel("basin fraction")
+    _legend_outside(ax, handles=handles)
+    return fig, ax
+
+
+def plot_basin_image(ds, n: int, *, branch=None, ax=None):
+    """The attractor each start of a `disc_displacement_grid(n, radius)` start set reaches,
+    as an n × n image over the disc's starting position (z1, y1) (mm).
+
+    **Arguments:**
+
+    - `ds`: a dataset of `rotorjax._basins.basins` over `disc_displacement_grid(n, ...)`.
+    - `n`: the grid's points per axis.
+    - `branch`: None; an `xarray.Dataset` of `rotorjax.continuation` in `"omega"`, whose
+      point nearest `ds.attrs["omega"]` is marked (★) at its Poincaré disc position; or a
+      Poincaré state, shape (8,) (m, m/s), marked the same way.
+    - `ax`: the matplotlib `Axes` to draw in (None: a new figure).
+
+    **Returns:** (figure, axes); one `AxesImage` of shape (n, n) (rows along y1, columns
+    along z1, both ascending), categorical colours with names and fractions in the legend.
+    """
+    from matplotlib.colors import ListedColormap
+    from matplotlib.patches import Patch
+
+    labels = np.asarray(ds.label.values)
+    if labels.size != n * n:
+        raise ValueError(f"n = {n!r}: the dataset has {labels.size} starts, not n² = {n * n}")
+    state, what = None, "continuation orbit at t = kT"
+    if branch is not None:
+        state = _branch_state(branch, float(ds.attrs["omega"]))
+        what = what if isinstance(branch, xr.Dataset) else "the state given"
+    if ax is None:  # wide enough for a square image and the names beside it
+        import matplotlib.pyplot as plt
+
+        fig, ax = plt.subplots(figsize=(8.0, 4.2), constrained_layout=True)
+    fig = ax.figure
+    codes = [int(a) for a in ds.attractor.values]
+    index = np.searchsorted(np.sort(codes), labels)  # codes sorted: −2, −1, 0, 1, …
+    colours = [_basin_colour(c) for c in np.sort(codes)]
+    z1 = ds.initial_state.sel(state="z1").values * MM
+    y1 = ds.initial_state.sel(state="y1").values * MM
+    half = (z1.max() - z1.min()) / (2 * (n - 1)) if n > 1 else 1.0
+    extent = (z1.min() - half, z1.max() + half, y1.min() - half, y1.max() + half)
+    ax.imshow(index.reshape(n, n), origin="lower", extent=extent, interpolation="nearest",
+              cmap=ListedColormap(colours), vmin=-0.5, vmax=len(codes) - 0.5)  # fmt: skip
+    handles = [Patch(color=_basin_colour(c), label=f"{c}: {ds.name.sel(attractor=c).item()} "
+                     f"({ds.fraction.sel(attractor=c).item():.0%})") for c in codes]  # fmt: skip
+    if state is not None:
+        (marker,) = ax.plot(state[0] * MM, state[1] * MM, "*", ms=14, mfc="white", mec="k",
+                            ls="none", label=what)  # fmt: skip
+        handles.append(marker)
+    ax.set_xlabel("z1 at t = 0 (mm)")
+    ax.set_ylabel("y1 at t = 0 (mm)")
+    ax.set_title(f"ω = {float(ds.attrs['omega']):g} rad/s")
+    ax.set_anchor("W")  # the square image at the left, the legend beside it
+    _legend_outside(ax, handles=handles)
+    return fig, ax
+
+
+def _branch_state(branch, omega):
+    """The Poincaré state (z1, y1, …) to mark: `branch`'s point nearest `omega`, or the
+    state given."""
+    if isinstance(branch, xr.Dataset):
+        if branch.attrs.get("param") != "omega":
+            raise ValueError(
+                f"branch is continued in {branch.attrs.get('param')!r}: must be in 'omega'"
+            )
+        k = int(np.argmin(np.abs(branch["omega"].values - omega)))
+        return branch.poincare.isel(point=k).values
+    state = np.asarray(branch, dtype=float)
+    if state.shape != (8,):
+        raise ValueError(f"branch has shape {state.shape}: must be a dataset or a state (8,)")
+    return state

@@ -31,9 +31,9 @@ class _Settings(eqx.Module):
     n_lyapunov: int = eqx.field(static=True)
 
 
-def _basin_point(shared, y0):
-    """One start: solve, classify and reduce to features on the device."""
-    params, omega, settings = shared
+def basin_point_features(params, omega, y0, settings: _Settings) -> dict:
+    """One start: solve, classify and reduce to features on the device; with the end
+    state (`y_final`) for sweeps that carry it over."""
     cfg = settings.cfg
     sol = run_simulation(params, omega, y0, cfg)
     classes = classify(sol, params, cfg, lyapunov=settings.lyapunov,
@@ -44,7 +44,14 @@ def _basin_point(shared, y0):
         trajectory_features(sol, params.delta0, cfg.samples_per_rev),
         poincare=sol.poincare, status=sol.status, max_penetration=sol.max_penetration,
         strict_period=classes.period, period=period, motion=motion, rub_form=classes.rub_form,
+        y_final=sol.y_final,
     )  # fmt: skip
+
+
+def _basin_point(shared, y0):
+    """One start of `basins`: `shared` is (params, omega, settings)."""
+    params, omega, settings = shared
+    return basin_point_features(params, omega, y0, settings)
 
 
 def _check_tolerance(name, value):

@@ -3,34 +3,31 @@
 
 import inspect
 import numbers
+from collections.abc import Sequence
 
 import equinox as eqx
 import jax
-import jax.numpy as jnp
 import numpy as np
 import xarray as xr
 from jaxtyping import ArrayLike, Float
 
 from .._batching import can_shard, map_in_chunks, point_function
 from .._bifurcation import solver_attrs
-from .._classify import classify
 from .._grid import SPECIAL_AXES, check_axes
 from .._params import NUMERIC_FIELDS, RotorParams, with_field
-from .._simulate import run_simulation
 from .._solver import solver_config
 from .._variables import AXIS_UNITS
 from .._vector_field import STATE_NAMES
 from ._attractors import (
     FAILED,
     UNSETTLED,
-    _basin_point,
     _check_inputs,
     _check_tolerance,
     _Settings,
+    basin_point_features,
     basins,
 )
 from ._attractors import _dataset as _basins_dataset
-from ._features import trajectory_features
 
 #: The settings of `basins` and their defaults (keyword-only arguments).
 _BASINS_DEFAULTS = {
@@ -91,23 +88,34 @@ def _sweep_point(shared, batched, *, param):
     params, omega, settings = shared
     value, y0 = batched
     params, omega = _at(params, omega, param, value)
-    return _basin_point((params, omega, settings), y0)
+    return basin_point_features(params, omega, y0, settings)
 
 
 # --- matching --------------------------------------------------------------------------------
 
 
-def feature_distance(ratio_a, radius_a, ratio_b, radius_b):
-    """The distance of the matching rule: hypot(Δ ratio / max(1, |ratio_a|, |ratio_b|),
-    Δ ln mean radius), both relative changes (ratios in multiples of ω, radii in m)."""
+def feature_distance(
+    ratio_a: Float[ArrayLike, "*batch"],
+    radius_a: Float[ArrayLike, "*batch"],
+    ratio_b: Float[ArrayLike, "*batch"],
+    radius_b: Float[ArrayLike, "*batch"],
+) -> Float[np.ndarray, "*batch"]:
+    """The distance of the matching rule between attractors a and b, from their whirl
+    frequency ratios `ratio_a`, `ratio_b` (multiples of ω) and mean radii `radius_a`,
+    `radius_b` (m): hypot(Δ ratio / max(1, |ratio_a|, |ratio_b|), Δ ln mean radius), two
+    relative changes (NumPy, broadcast)."""
     scale = np.maximum(1.0, np.maximum(np.abs(ratio_a), np.abs(ratio_b)))
     with np.errstate(divide="ignore", invalid="ignore"):
         log_radius = np.log(np.abs(radius_a) / np.abs(radius_b))
-    return np.hypot((ratio_a - ratio_b) / scale, log_radius)
+    return np.hypot((np.asarray(ratio_a) - ratio_b) / scale, log_radius)
 
 
-def match_attractors(per_value, order, tolerance):
-    """Global ids for the attractors of each `basins` dataset in `per_value`.
+def match_attractors(
+    per_value: Sequence[xr.Dataset], order: Sequence[int], tolerance: float
+) -> list[dict[int, int]]:
+    """Global ids for the attractors of each `basins` dataset in `per_value` (its
+    `attractor`, `motion`, `period`, `rub_form`, `whirl`, `whirl_frequency_ratio` and
+    `mean_radius` are used).
 
     Values are visited in `order`; every attractor (label >= 0) is matched to an attractor
     seen at an earlier visited value, compared with its features where it was last seen:
@@ -180,7 +188,9 @@ def basin_fractions(
       and `poincare` (param × attractor × revolution × state, NaN where absent);
     - (param,): `unsettled_fraction`, `failed_fraction` and their `_stderr`; with
       `fraction`, they sum to 1 at every value;
-    - (param, start): `label` (the global id, −1 unsettled, −2 failed), `settled`, `status`.
+    - (param, start): `label` (the global id, −1 unsettled, −2 failed), `settled`, `status`;
+    - attributes: `param`, `omega` (NaN when swept), the solver settings, `lyapunov`,
+      `n_lyapunov`, the tolerances and `match_tolerance`.
 
     At each value the starts are grouped exactly as `basins` does. The matching rule
     (`match_attractors`): in increasing order of the values, an attractor takes the id of
@@ -277,19 +287,8 @@ def _fractions_dataset(per_value, mapping, param, values, states) -> xr.Dataset:
 
 
 def _end_point(params, omega, y0, settings):
-    """`_basin_point`'s reduction of one solve, and the end state to carry over."""
-    cfg = settings.cfg
-    sol = run_simulation(params, omega, y0, cfg)
-    classes = classify(sol, params, cfg, lyapunov=settings.lyapunov,
-                       n_lyapunov=settings.n_lyapunov)  # fmt: skip
-    period = jnp.where(classes.period > 0, classes.period, classes.settling_period)
-    motion = classes.motion if settings.lyapunov else jnp.where(period > 0, period - 1, -1)
-    return dict(
-        trajectory_features(sol, params.delta0, cfg.samples_per_rev),
-        poincare=sol.poincare, status=sol.status, max_penetration=sol.max_penetration,
-        strict_period=classes.period, period=period, motion=motion, rub_form=classes.rub_form,
-        y_start=y0, y_final=sol.y_final,
-    )  # fmt: skip
+    """`basins`' reduction of one solve, with its start and end states."""
+    return dict(basin_point_features(params, omega, y0, settings), y_start=y0)
 
 
 @eqx.filter_jit
@@ -382,6 +381,11 @@ def hysteresis(
 
 def hysteresis_labels(fractions: xr.Dataset, hyst: xr.Dataset) -> xr.DataArray:
     """The `basin_fractions` attractor id of each state of `hysteresis`.
+
+    **Arguments:**
+
+    - `fractions`: a dataset of `basin_fractions`.
+    - `hyst`: a dataset of `hysteresis` over the same parameter.
 
     Each attractor of `fractions` is compared where it is present nearest the state's
     value (its features there): equal discrete features (`DISCRETE`) and the smallest
