@@ -22,6 +22,7 @@ def test_cli_prints_the_attractors_and_writes_the_dataset_and_figures(tmp_path, 
     # The printed fractions are the dataset's, attractor by attractor.
     assert [e["fraction"] for e in out["attractors"]] == ds.fraction.values.tolist()
     assert [e["label"] for e in out["attractors"]] == ds.attractor.values.tolist()
+    assert len(out["figures"]) == 2  # the fractions and the grid image
     assert all((tmp_path / f).stat().st_size > 0 for f in map(str, out["figures"]))
 
 

@@ -165,7 +165,8 @@ def _flag(ds, variable, code):
 
 
 def _basin_figures(ds, args, out, stem):
-    """The fractions as bars and, for a grid, the image of the labels: the files written."""
+    """The fractions as bars and, for a grid, the image of its starts' labels over (z1, y1):
+    the files written."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -180,4 +181,11 @@ def _basin_figures(ds, args, out, stem):
     files = [out / f"{stem}_fractions.png"]
     fig.savefig(files[0], dpi=130)
     plt.close(fig)
+    if args.grid is not None:  # the grid's starts come first
+        from .._plots import plot_basin_image
+
+        fig, _ = plot_basin_image(ds.isel(start=slice(0, args.grid**2)), args.grid)
+        files.append(out / f"{stem}_image.png")
+        fig.savefig(files[-1], dpi=130)
+        plt.close(fig)
     return [str(f) for f in files]
