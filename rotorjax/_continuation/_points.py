@@ -16,7 +16,7 @@ from .._params import NUMERIC_FIELDS, RotorParams, with_field
 from .._variables import AXIS_UNITS
 from .._vector_field import STATE_NAMES
 from ._arclength import continue_branch
-from ._detect import bialternate_product
+from ._detect import bialternate_product, by_modulus
 from ._rotor import MapArgs, PeriodicOrbitResidual, residual_from_attrs
 
 #: The test function g of each differentiable special point, of (M = F_x + I, features).
@@ -30,20 +30,29 @@ _TESTS = {
 DIFFERENTIABLE_POINTS = tuple(_TESTS)
 
 
-def _defining_system(residual: PeriodicOrbitResidual, kind: str):
-    test = _TESTS[kind]
-    uses_monodromy = kind not in ("grazing", "contact_loss")
+_MONODROMY_FREE = ("grazing", "contact_loss")
 
+
+def _tested(residual: PeriodicOrbitResidual, kind: str, u, args):
+    """(F(u), g(u), (features, multipliers)): F, F_u and the features from one forward pass
+    over the orbit; g the test of `kind` (`_TESTS`). Without a monodromy in g (grazing,
+    contact loss) the multipliers are NaN."""
+    test = _TESTS[kind]
+    n = u.shape[0] - 1
+    if kind in _MONODROMY_FREE:
+        value, features = residual.with_aux(u, args)
+        return value, test(None, features), (features, jnp.full(n, jnp.nan + 0j))
+    jac, (value, features) = jax.jacfwd(
+        lambda v: (lambda out: (out[0], out))(residual.with_aux(v, args)), has_aux=True
+    )(u)
+    m = jac[:, :n] + jnp.eye(n)
+    return value, test(m, features), (features, by_modulus(jnp.linalg.eigvals(m)))
+
+
+def _defining_system(residual: PeriodicOrbitResidual, kind: str):
     def defining(u, args):
-        if not uses_monodromy:
-            value, features = residual.with_aux(u, args)
-            return jnp.append(value, test(None, features))
-        # F, F_u and the features from one forward pass over the orbit.
-        n = u.shape[0] - 1
-        jac, (value, features) = jax.jacfwd(
-            lambda v: (lambda out: (out[0], out))(residual.with_aux(v, args)), has_aux=True
-        )(u)
-        return jnp.append(value, test(jac[:, :n] + jnp.eye(n), features))
+        value, test, _ = _tested(residual, kind, u, args)
+        return jnp.append(value, test)
 
     return defining
 
@@ -95,9 +104,10 @@ def _solve(residual, kind, u0, args, rtol, atol, max_steps):
 
 
 class _SpecialPointResidual(eqx.Module):
-    """The defining system of a grazing or contact-loss point, [F(u); p_extreme(u) / δ0], as
-    a residual in v = (u, ν) for the continuation engine, ν the second parameter `param`
-    from 0 at `start` to 1 at `stop` (args: (MapArgs, start, stop))."""
+    """The defining system of a special point, [F(u); g(u)] with g its test (`_TESTS`;
+    grazing and contact loss: p_extreme / δ0), as a residual in v = (u, ν) for the
+    continuation engine, ν the second parameter `param` from 0 at `start` to 1 at `stop`
+    (args: (MapArgs, start, stop)). Aux: (features, multipliers)."""
 
     residual: PeriodicOrbitResidual
     kind: str = eqx.field(static=True)
@@ -111,9 +121,10 @@ class _SpecialPointResidual(eqx.Module):
 
     def with_aux(self, v, args):
         map_args = self.model_args(v, args)
-        value, features = self.residual.with_aux(v[:-1], map_args)
-        test = _TESTS[self.kind](None, features) / map_args.y_scale[0]
-        return jnp.append(value, test), features
+        value, test, aux = _tested(self.residual, self.kind, v[:-1], map_args)
+        if self.kind in _MONODROMY_FREE:
+            test = test / map_args.y_scale[0]
+        return jnp.append(value, test), aux
 
     def __call__(self, v, args):
         return self.with_aux(v, args)[0]
@@ -123,9 +134,9 @@ def continue_special_point(
     params: RotorParams, branch: xr.Dataset, index: int, param: str, start: float,
     stop: float, *, ds: float = 2e-2, ds_max: float = 5e-2, max_points: int = 200,
 ) -> xr.Dataset:  # fmt: skip
-    """Two-parameter continuation: the curve that special point `index` of `branch` (a
-    `grazing` or `contact_loss` point) traces as the second parameter `param` goes from
-    `start` to `stop`, by the same pseudo-arclength engine on its defining system.
+    """Two-parameter continuation: the curve that special point `index` of `branch` (one of
+    `DIFFERENTIABLE_POINTS`) traces as the second parameter `param` goes from `start` to
+    `stop`, by the same pseudo-arclength engine on its defining system [F; g].
 
     **Arguments:**
 
@@ -136,12 +147,15 @@ def continue_special_point(
     - `ds`, `ds_max`, `max_points`: the engine's steps (scaled units) and most points.
 
     **Returns:** an `xarray.Dataset` along `point`: `param`, the branch's parameter at the
-    point (e.g. the grazing speed), and the point's state (`special_state`, point × state).
+    point (e.g. the grazing or Neimark–Sacker speed), the point's state (`special_state`,
+    point × state) and its multipliers (`special_multipliers`, point × multiplier, by
+    decreasing modulus; NaN for grazing and contact loss, whose test needs none). Folds of
+    the curve are passed; attribute `reached_stop` says whether it left the range.
     """
     kind = str(branch.special_type.values[index])
-    if kind not in ("grazing", "contact_loss"):
-        raise ValueError(f"special point {index} is a {kind!r}: must be 'grazing' or "
-                         "'contact_loss'")  # fmt: skip
+    if kind not in _TESTS:
+        raise ValueError(f"special point {index} is a {kind!r}: must be one of "
+                         f"{', '.join(DIFFERENTIABLE_POINTS)}")  # fmt: skip
     first = branch.attrs["param"]
     if param == first or param not in ("E_coating", *NUMERIC_FIELDS):
         raise ValueError(f"param = {param!r} is not allowed: must be a numeric RotorParams "
@@ -165,9 +179,11 @@ def continue_special_point(
     rows = np.asarray(curve.u)[:n]
     states, values = jax.vmap(map_args.unscale)(jnp.asarray(rows[:, :-1]))
     second = float(start) + rows[:, -1] * (float(stop) - float(start))
+    multipliers = np.asarray(curve.aux[1])[:n]
     return xr.Dataset(
         {first: ("point", np.asarray(values), {"units": AXIS_UNITS.get(first, "")}),
-         "special_state": (("point", "state"), np.asarray(states))},
+         "special_state": (("point", "state"), np.asarray(states)),
+         "special_multipliers": (("point", "multiplier"), multipliers)},
         coords={param: ("point", second, {"units": AXIS_UNITS.get(param, "")}),
                 "state": list(STATE_NAMES)},
         attrs={"kind": kind, "branch_param": first, "param": param,
