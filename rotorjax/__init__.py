@@ -61,6 +61,7 @@ from ._contact import SmoothContact as SmoothContact
 from ._continuation import BRANCH_POINTS as BRANCH_POINTS
 from ._continuation import DIFFERENTIABLE_POINTS as DIFFERENTIABLE_POINTS
 from ._continuation import continuation as continuation
+from ._continuation import continuation_seeds as continuation_seeds
 from ._continuation import continue_special_point as continue_special_point
 from ._continuation import special_point_value as special_point_value
 from ._continuation import switch_branch as switch_branch

@@ -30,7 +30,7 @@ def sensitivity_map(
     *,
     response: str = "mean_amplitude",
     wrt: Sequence[str] = ("E_coating", "k_s"),
-    y0: Float[ArrayLike, "8"] | None = None,
+    y0: Float[ArrayLike, "*grid 8"] | None = None,
     period: int = 1,
     n_transient: int = SOLVER_DEFAULTS["n_transient"],
     n_record: int = SENSITIVITY_DEFAULTS["n_record"],
@@ -48,8 +48,11 @@ def sensitivity_map(
 
     - `params`: the model (`RotorParams`).
     - `axes`: names to 1-D values, as `rotorjax.grid` (`omega` in rad/s required).
-    - `response`, `wrt`, `y0`, `n_transient`, `n_record`, `steps_per_rev`, `epsilon`,
-      `width`, `rtol`, `atol`, `max_steps`: as `sensitivity`.
+    - `y0`: the states (m, m/s) to start from: one, shape (8,) (default rest), or one a
+      point, shape (*grid, 8) in the axes' order (e.g. `continuation_seeds`; a DataArray
+      with the axes' dims and `state` is aligned by name). NaN seeds fail their points only.
+    - `response`, `wrt`, `n_transient`, `n_record`, `steps_per_rev`, `epsilon`, `width`,
+      `rtol`, `atol`, `max_steps`: as `sensitivity`.
     - `period`: the orbit's revolutions, the same at every point.
     - `chunk_size`: points per device and call (default 64), over every local device.
 
@@ -58,9 +61,11 @@ def sensitivity_map(
     `settled` (the simulation itself had reached the orbit: its stroboscopic samples repeat
     with the period).
 
-    Each point is simulated from `y0` (default rest), then shot for a period-`period` orbit
-    from its last stroboscopic point. Where the shooting fails the derivatives are NaN;
-    other points are unaffected.
+    Each point is simulated from its `y0` for `n_transient` + `n_record` revolutions (for
+    `settled`), and shot for a period-`period` orbit: from its last stroboscopic point with
+    one `y0`, from its own seed with per-point seeds (an unstable orbit is found there, where
+    the simulation drifts off it). Where the shooting fails the derivatives are NaN; other
+    points are unaffected.
     """
     wrt = _check_wrt(params, wrt)
     _check_response(response)
@@ -69,19 +74,22 @@ def sensitivity_map(
     checked = check_axes(params, axes, rk4_steps=steps_per_rev)
     names = list(checked)
     shape = tuple(len(checked[n]) for n in names)
+    y0 = _check_seeds(y0, names, shape, checked)
+    per_point = y0.ndim > 1
     mesh = dict(zip(names, np.meshgrid(*checked.values(), indexing="ij"), strict=True))
     omegas = jnp.asarray(mesh.pop("omega").reshape(-1))
     # Every leaf is batched, whatever the axes: grids of one size share one compiled function.
     batched = jax.tree.map(lambda x: jnp.broadcast_to(x, omegas.shape), params)
     for name, values in mesh.items():
         batched = with_field(batched, name, jnp.asarray(values.reshape(-1)))
-    y0 = check_state(y0)
     opts = _Options(wrt, response, period, steps_per_rev, n_transient, n_record, max_steps,
                     rtol, atol, jnp.asarray(epsilon, dtype=float),
                     None if width is None else jnp.asarray(width, dtype=float))  # fmt: skip
-    point = point_function(_map_point)
+    point = point_function(_map_point, per_point=per_point)
+    shared, batched = ((opts, (batched, omegas, y0.reshape(-1, 8))) if per_point
+                       else ((y0, opts), (batched, omegas)))  # fmt: skip
     # Shooting (optimistix) does not trace under shard_map: the chunks run on one device.
-    out = map_in_chunks(point, (y0, opts), (batched, omegas), chunk_size=chunk_size, shard=False)
+    out = map_in_chunks(point, shared, batched, chunk_size=chunk_size, shard=False)
     r, gradient, theta, converged, max_multiplier, settled = out
     grid_shape = lambda x: x.reshape(shape + x.shape[1:])  # noqa: E731
     data = {
@@ -100,12 +108,31 @@ def sensitivity_map(
     return ds
 
 
-def _map_point(shared, batched):
-    """One point of `sensitivity_map`: simulate, then shoot and differentiate."""
-    y0, opts = shared
-    p, omega = batched
+def _check_seeds(y0, names, shape, checked):
+    """`y0` as an array of shape (8,) or (*shape, 8), refused otherwise (before compute)."""
+    if isinstance(y0, xr.DataArray) and set(y0.dims) == {*names, "state"}:
+        for name in names:
+            if name in y0.coords and not np.array_equal(y0[name].values, checked[name]):
+                raise ValueError(f"y0's {name!r} coordinate {y0[name].values.tolist()} is not "
+                                 f"the grid's {checked[name].tolist()}")  # fmt: skip
+        y0 = y0.transpose(*names, "state").values
+    y0 = check_state(y0)
+    if y0.shape not in ((8,), (*shape, 8)):
+        raise ValueError(f"y0 has shape {y0.shape}: must be (8,) or the grid's {(*shape, 8)} "
+                         f"(axes {', '.join(names)}, then the state)")  # fmt: skip
+    return y0
+
+
+def _map_point(shared, batched, *, per_point=False):
+    """One point of `sensitivity_map`: simulate (for `settled`), then shoot and
+    differentiate (from the simulation's end, or with `per_point` from the point's seed)."""
+    if per_point:
+        opts, (p, omega, y0) = shared, batched
+    else:
+        (y0, opts), (p, omega) = shared, batched
     poincare = _stroboscopic_points(p, omega, y0, opts)
     settled = stroboscopic_period(poincare, max_period=opts.period) == opts.period
-    r, gradient, theta, _, converged, max_multiplier = _periodic_point(p, omega, poincare[-1], opts)
+    start = y0 if per_point else poincare[-1]
+    r, gradient, theta, _, converged, max_multiplier = _periodic_point(p, omega, start, opts)
     gradient = jnp.where(converged, gradient, jnp.nan)
     return r, gradient, theta, converged, max_multiplier, settled

@@ -15,7 +15,9 @@ SEED_OMEGA = 500.0  # rad/s: a stable period-1 full annular rub at β = 0
 
 def figure(out, quick=False) -> dict:
     """Log-sensitivities of the period-1 full annular rub at β = 0 to the coating modulus
-    (E1 = E2) and the support stiffness k_s, over (ω, E_coating) and (ω, k_s) maps."""
+    (E1 = E2) and the support stiffness k_s, over (ω, E_coating) and (ω, k_s) maps, each
+    point shot from its own seed, continued from the ω = 500 rad/s orbit. In full mode
+    each map's converged points are also counted as shot from the one ω = 500 seed."""
     out = output_folder(out)
     params = rj.RotorParams()
     seed = rj.simulate(params, SEED_OMEGA, n_transient=600, n_record=2,
@@ -28,19 +30,35 @@ def figure(out, quick=False) -> dict:
         moduli, stiffnesses = np.geomspace(1e9, 210e9, 12), np.geomspace(2e6, 200e6, 13)
         responses = ("max_normal_force", "mean_amplitude")
     maps, result = {}, {}
-    for response in responses:
-        for axis, values, wrt in (("E_coating", moduli, "E_coating"), ("k_s", stiffnesses, "k_s")):
-            ds = rj.sensitivity_map(params, {"omega": omegas, axis: values}, response=response,
-                                    wrt=("E_coating", "k_s"), y0=seed, **SETTINGS)  # fmt: skip
+    for axis, values in (("E_coating", moduli), ("k_s", stiffnesses)):
+        axes = {"omega": omegas, axis: values}
+        seeds = rj.continuation_seeds(params, axes, omega=SEED_OMEGA, y_seed=seed,
+                                      steps_per_rev=SETTINGS["steps_per_rev"])  # fmt: skip
+        one_seed = None  # shooting does not depend on the response: one map counts for all
+        if not quick:
+            one_seed = rj.sensitivity_map(params, axes, response=responses[0], y0=seed,
+                                          **SETTINGS)  # fmt: skip
+        for response in responses:
+            ds = rj.sensitivity_map(params, axes, response=response, wrt=("E_coating", "k_s"),
+                                    y0=seeds, **SETTINGS)  # fmt: skip
             ds.to_netcdf(out / f"sensitivity_{response}_{axis}.nc", engine="h5netcdf")
             maps[response, axis] = ds
-            dlog = ds[f"dlog_{wrt}"].where(ds.converged)
+            if one_seed is not None and response == responses[0]:
+                # The same orbit: the same response and multipliers, to 1e-8.
+                same = one_seed.converged & ds.converged
+                for name in ("value", "max_multiplier"):
+                    same &= np.isclose(ds[name], one_seed[name], rtol=1e-8, atol=0)
+            dlog = ds[f"dlog_{axis}"].where(ds.converged)
             result[f"{response}/{axis}"] = {
                 "points": int(ds.value.size),
+                "seeded": int(seeds.notnull().all("state").sum()),
                 "converged": int(ds.converged.sum()),
                 "stable": int(ds.stable.sum()),
-                f"dlog_{wrt}_min": float(dlog.min()),
-                f"dlog_{wrt}_max": float(dlog.max()),
+                f"dlog_{axis}_min": float(dlog.min()),
+                f"dlog_{axis}_max": float(dlog.max()),
+                # From the one ω = 500 seed (full mode only): converged, and on the same orbit.
+                "converged_one_seed": None if quick else int(one_seed.converged.sum()),
+                "converged_one_seed_same_orbit": None if quick else int(same.sum()),
             }
     _plot(maps, responses, out / "sensitivity_maps.png")
     (out / "sensitivity_maps.json").write_text(json.dumps(result, indent=1))
@@ -67,7 +85,7 @@ def _plot(maps, responses, path):
             ax.set(xlabel="ω (rad/s)", ylabel=label, title=f"d ln({response}) / d ln {wrt}")
             fig.colorbar(mesh, ax=ax)
     fig.suptitle(
-        "period-1 rub orbits from the ω = 500 rad/s full annular rub, β = 0\n"
+        "period-1 rub orbits continued from the ω = 500 rad/s full annular rub, β = 0\n"
         "(blank: no orbit found; x: unstable; colours clipped to the 2–98% range)"
     )
     fig.tight_layout()

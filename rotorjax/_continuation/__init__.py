@@ -16,3 +16,4 @@ from ._points import continue_special_point as continue_special_point
 from ._points import special_point_value as special_point_value
 from ._rotor import MapArgs as MapArgs
 from ._rotor import PeriodicOrbitResidual as PeriodicOrbitResidual
+from ._seeds import continuation_seeds as continuation_seeds
