@@ -35,6 +35,7 @@ FILES = {
     "fig15": ["fig15.png", "fig15.json"],
     "sensitivity_maps": ["sensitivity_maps.png", "sensitivity_maps.json"]
     + [f"sensitivity_max_normal_force_{a}.nc" for a in ("E_coating", "k_s")],
+    "ks_design": ["ks_design.png", "ks_design.json"],
 }
 
 
@@ -61,10 +62,33 @@ def test_the_summary_holds_every_study(quick_run):
     out, summary = quick_run
     assert json.loads((out / "summary_quick.json").read_text()) == json.loads(json.dumps(summary))
     # The keys are those of the former `rotorjax reproduce`: "fig6", "fig8" … "fig15".
-    keys = ["fig6", *(f"fig{n}" for n in range(8, 16)), "sensitivity_maps"]
+    keys = ["fig6", *(f"fig{n}" for n in range(8, 16)), "sensitivity_maps", "ks_design"]
     assert sorted(summary) == sorted(keys)
     written = {p.name for p in out.iterdir()}
     assert written == {f for files in FILES.values() for f in files} | {"summary_quick.json"}
+
+
+def test_ks_design_slope_is_the_central_difference_of_the_relocated_ends(quick_run):
+    # dW/d ln k_s by the implicit function theorem on the Neimark–Sacker point's defining
+    # system, against central differences of the point solved again at k_s (1 ± 1e-3).
+    check = quick_run[1]["ks_design"]["slope_check"]
+    assert check["ift"] == pytest.approx(check["central_fd"], rel=1e-5)
+    assert check["ift"] < 0  # a stiffer support moves the restabilising NS up: W shrinks
+
+
+def test_ks_design_ns_curve_meets_the_branch_continued_at_another_k_s(quick_run):
+    # The two-parameter Neimark–Sacker curve against an independent one-parameter branch
+    # at k_s = 10 MN/m, whose NS point is located on its own test function. The curve is
+    # read at 10 MN/m by a quadratic through its three nearest points (error ~ h³).
+    result = json.loads((quick_run[0] / "ks_design.json").read_text())
+    curve, scan = result["ns_curve"], {row["k_s"]: row for row in result["scan"]}
+    assert curve["reached_stop"]
+    k_s, omega = np.asarray(curve["k_s"]), np.asarray(curve["omega"])
+    nearest = np.argsort(np.abs(k_s - 10e6))[:3]
+    on_curve = np.polyval(np.polyfit(k_s[nearest] / 1e6, omega[nearest], 2), 10.0)
+    ends = zip(scan[10e6]["ends"], scan[10e6]["end_types"], strict=True)
+    on_branch = [omega for omega, kind in ends if kind == "neimark_sacker"]
+    assert on_curve == pytest.approx(on_branch[0], rel=1e-6)
 
 
 @pytest.mark.parametrize(
