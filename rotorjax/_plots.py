@@ -46,7 +46,9 @@ def plot_bifurcation(ds, *, color_by: str | None = None, ax=None, markersize: fl
         codes = np.broadcast_to(
             ds[color_by].transpose(parameter, "ic").values[..., None], strobe.shape
         )
-        cmap = _category_colours(len(names))
+        from matplotlib import colormaps
+
+        cmap = [colormaps["tab10"](i % 10) for i in range(len(names))]
         for code, name in enumerate(names):
             mask = codes == code
             if mask.any():
@@ -138,10 +140,18 @@ def _special_quantity(branch, y):
     return quantity[k] + share * (quantity[k1] - quantity[k])
 
 
-def _category_colours(n):
+def _attractor_colours(n):
+    """`n` distinct colours: tab10's, then tab20's lighter shades, then evenly spaced hues;
+    never a grey (greys mark unsettled and failed starts) and no repeats."""
     import matplotlib.pyplot as plt
 
-    return [plt.get_cmap("tab10")(i % 10) for i in range(n)]
+    tab20 = plt.get_cmap("tab20")
+    palette = [plt.get_cmap("tab10")(i) for i in range(10) if i != 7]
+    palette += [tab20(2 * i + 1) for i in range(10) if i != 7]
+    if n > len(palette):
+        extra = n - len(palette)
+        palette += [plt.get_cmap("hsv")(i / extra) for i in range(extra)]
+    return palette[:n]
 
 
 def plot_orbit(sol: Solution, params: RotorParams, *, ax=None):
@@ -231,7 +241,7 @@ _SPECIAL_NAMES = {-1: "unsettled", -2: "failed"}
 
 
 def _basin_colour(label):
-    return _SPECIAL_GREYS.get(int(label)) or _category_colours(int(label) + 1)[-1]
+    return _SPECIAL_GREYS.get(int(label)) or _attractor_colours(int(label) + 1)[-1]
 
 
 def plot_basin_fractions(fractions, *, hysteresis=None, ax=None):

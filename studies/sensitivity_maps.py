@@ -86,7 +86,8 @@ def _plot(maps, responses, path):
             fig.colorbar(mesh, ax=ax)
     fig.suptitle(
         "period-1 rub orbits continued from the ω = 500 rad/s full annular rub, β = 0\n"
-        "(blank: no orbit found; x: unstable; colours clipped to the 2–98% range)"
+        "(blank: no orbit found, or no contact: d ln of a zero force; x: unstable; colours "
+        "clipped to the 2–98% range)"
     )
     fig.tight_layout()
     fig.savefig(path, dpi=110)
