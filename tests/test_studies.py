@@ -36,6 +36,7 @@ FILES = {
     "sensitivity_maps": ["sensitivity_maps.png", "sensitivity_maps.json"]
     + [f"sensitivity_max_normal_force_{a}.nc" for a in ("E_coating", "k_s")],
     "ks_design": ["ks_design.png", "ks_design.json"],
+    "basins": ["basins_omega.png", "basins_k_s.png", "basins_image.png", "basins.json"],
 }
 
 
@@ -62,7 +63,7 @@ def test_the_summary_holds_every_study(quick_run):
     out, summary = quick_run
     assert json.loads((out / "summary_quick.json").read_text()) == json.loads(json.dumps(summary))
     # The keys are those of the former `rotorjax reproduce`: "fig6", "fig8" … "fig15".
-    keys = ["fig6", *(f"fig{n}" for n in range(8, 16)), "sensitivity_maps", "ks_design"]
+    keys = ["fig6", *(f"fig{n}" for n in range(8, 16)), "sensitivity_maps", "ks_design", "basins"]
     assert sorted(summary) == sorted(keys)
     written = {p.name for p in out.iterdir()}
     assert written == {f for files in FILES.values() for f in files} | {"summary_quick.json"}
