@@ -166,17 +166,29 @@ def basins(
     return _dataset(out, states, float(omega_np), cfg, settings, frequency_atol, radius_rtol)
 
 
-def _labels(out, frequency_atol, radius_rtol):
-    """The label of every start (host NumPy; after the compute)."""
-    n = out["status"].shape[0]
-    continuous = [out[k] for k in ("whirl_frequency_ratio", "mean_radius", "max_penetration")]
-    failed = (out["status"] != SUCCESS) | ~np.all(np.isfinite(continuous), axis=0)
-    settled = is_settled(out["strict_period"], out, frequency_atol=frequency_atol,
-                         radius_rtol=radius_rtol)  # fmt: skip
-    whirl = np.where(out["whirl_frequency_ratio"] >= 0, FORWARD, 1 - FORWARD)
-    discrete = np.stack([out["motion"], out["period"], out["rub_form"], whirl], axis=-1)
-    ratio, radius = out["whirl_frequency_ratio"], out["mean_radius"]
-    labels = np.where(failed, FAILED, np.where(settled, -3, UNSETTLED))  # −3: to group
+def group_starts(
+    features: dict[str, ArrayLike], *, frequency_atol: float, radius_rtol: float
+) -> np.ndarray:
+    """Group starts by their features into attractors (host NumPy; after the compute).
+
+    **Arguments:**
+
+    - `features`: plain per-start arrays: `discrete` (n, k) codes (e.g. motion, period, rub
+      form, whirl), `whirl_frequency_ratio` (n,) (multiples of ω) and `mean_radius` (n,)
+      (m, or any length), and optionally `grouped` (n,) bools: the starts to group (default
+      all).
+    - `frequency_atol`: frequencies within this of the group's first start are equal, >= 0.
+    - `radius_rtol`: radii within this relative difference (of the larger) are equal, >= 0.
+
+    **Returns:** int labels (n,): 0, 1, … by decreasing count (ties: first start first), −1
+    for the starts not grouped. A group is the free starts with the same codes as the first
+    free start and within both tolerances of it (greedy, in start order).
+    """
+    discrete = np.asarray(features["discrete"])
+    ratio = np.asarray(features["whirl_frequency_ratio"])
+    radius = np.asarray(features["mean_radius"])
+    grouped = np.asarray(features.get("grouped", np.ones(ratio.shape[0], dtype=bool)))
+    labels = np.where(grouped, -3, -1)  # −3: to group
     groups = []
     while np.any(labels == -3):
         free = labels == -3
@@ -190,17 +202,48 @@ def _labels(out, frequency_atol, radius_rtol):
     order = sorted(range(len(groups)), key=lambda g: (-groups[g][0], groups[g][1]))
     relabel = np.arange(-3, len(groups))
     relabel[np.asarray(order, dtype=int) + 3] = np.arange(len(groups))
-    labels = np.where(labels >= 0, relabel[labels + 3], labels)
+    return np.where(labels >= 0, relabel[labels + 3], labels)
+
+
+def attractor_shares(labels: ArrayLike) -> tuple[np.ndarray, ...]:
+    """The classes present in `labels` and the share of each.
+
+    **Returns:** (`present`: the labels >= 0 ascending, then `UNSETTLED` and `FAILED` where
+    present; `count`; `fraction` = count / n; `fraction_stderr` = √(f(1−f)/n), the binomial
+    standard error), NumPy arrays along the classes.
+    """
+    labels = np.asarray(labels)
+    n = labels.shape[0]
+    present = sorted(set(labels.tolist()) - {UNSETTLED, FAILED})
+    present += [c for c in (UNSETTLED, FAILED) if np.any(labels == c)]
+    count = np.array([np.sum(labels == c) for c in present], dtype=int)
+    fraction = count / n
+    return np.array(present, dtype=int), count, fraction, np.sqrt(fraction * (1 - fraction) / n)
+
+
+def _labels(out, frequency_atol, radius_rtol):
+    """The label of every start (host NumPy; after the compute)."""
+    n = out["status"].shape[0]
+    continuous = [out[k] for k in ("whirl_frequency_ratio", "mean_radius", "max_penetration")]
+    failed = (out["status"] != SUCCESS) | ~np.all(np.isfinite(continuous), axis=0)
+    settled = is_settled(out["strict_period"], out, frequency_atol=frequency_atol,
+                         radius_rtol=radius_rtol)  # fmt: skip
+    whirl = np.where(out["whirl_frequency_ratio"] >= 0, FORWARD, 1 - FORWARD)
+    discrete = np.stack([out["motion"], out["period"], out["rub_form"], whirl], axis=-1)
+    grouped = group_starts(
+        dict(discrete=discrete, whirl_frequency_ratio=out["whirl_frequency_ratio"],
+             mean_radius=out["mean_radius"], grouped=settled & ~failed),
+        frequency_atol=frequency_atol, radius_rtol=radius_rtol,
+    )  # fmt: skip
+    labels = np.where(failed, FAILED, np.where(settled, grouped, UNSETTLED))
     return labels, settled & ~failed, whirl, n
 
 
 def _dataset(out, states, omega, cfg, settings, frequency_atol, radius_rtol) -> xr.Dataset:
     labels, settled, whirl, n = _labels(out, frequency_atol, radius_rtol)
-    present = sorted(set(labels.tolist()) - {UNSETTLED, FAILED})
-    present += [c for c in (UNSETTLED, FAILED) if np.any(labels == c)]
+    present, count, fraction, stderr = attractor_shares(labels)
+    present = present.tolist()
     members = [labels == c for c in present]
-    count = np.array([m.sum() for m in members], dtype=int)
-    fraction = count / n
     first = np.array([int(np.argmax(m)) for m in members], dtype=int)
 
     def pick(values, fill):
@@ -246,7 +289,7 @@ def _dataset(out, states, omega, cfg, settings, frequency_atol, radius_rtol) -> 
         "name": (a, np.array(names, dtype=object).astype(str)),
         "count": (a, count),
         "fraction": (a, fraction, {"units": "1"}),
-        "fraction_stderr": (a, np.sqrt(fraction * (1 - fraction) / n), {"units": "1"}),
+        "fraction_stderr": (a, stderr, {"units": "1"}),
         "motion": (a, motion, flags(MOTIONS)),
         "period": (a, period, {"units": "revolutions"}),
         "rub_form": (a, rub, flags(RUB_FORMS)),
