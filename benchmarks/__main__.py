@@ -9,13 +9,12 @@ import argparse
 import json
 import os
 import platform
-import subprocess
 import sys
 from pathlib import Path
 
 import numpy as np
 
-from ._worker import CHECK_OMEGAS, W9
+from ._worker import CHECK_OMEGAS, W9, run_on_devices
 
 #: The check speeds with a periodic response, and the partial-rub one (rad/s).
 PERIODIC_CHECKS, PARTIAL_RUB_CHECK = (100.0, 500.0), 140.0
@@ -62,19 +61,7 @@ QUICK_PLAN = [
 
 def _run_worker(workload, impl, devices, subset, repeats):
     spec = dict(workload=workload, impl=impl, devices=devices, subset=subset, repeats=repeats)
-    env = dict(os.environ)
-    env["XLA_FLAGS"] = (
-        env.get("XLA_FLAGS", "") + f" --xla_force_host_platform_device_count={devices}"
-    ).strip()
-    if devices > 1:  # forced host devices only make sense on the CPU
-        env["JAX_PLATFORMS"] = "cpu"
-    cmd = [sys.executable, "-m", "benchmarks._worker", json.dumps(spec)]
-    out = subprocess.run(
-        cmd, capture_output=True, text=True, env=env, cwd=Path(__file__).parent.parent
-    )
-    if out.returncode != 0:
-        raise RuntimeError(f"worker {spec} failed:\n{out.stderr[-3000:]}")
-    return json.loads(out.stdout.strip().splitlines()[-1])
+    return run_on_devices(["benchmarks._worker", json.dumps(spec)], devices, f"worker {spec}")
 
 
 def _reference():

@@ -5,10 +5,13 @@ accuracy-check speeds.
 """
 
 import json
+import os
 import resource
 import statistics
+import subprocess
 import sys
 import time
+from pathlib import Path
 
 import numpy as np
 
@@ -21,6 +24,23 @@ WGRID = dict(
 #: Speeds of W9 where accuracy is compared (rad/s): 100 (no rub) and 500 (full annular rub)
 #: are periodic; 140 is a partial rub with two contact changes per revolution.
 CHECK_OMEGAS = (100.0, 140.0, 500.0)
+
+
+def run_on_devices(args, devices, what="worker"):
+    """`python -m <args…>` in a fresh process on `devices` forced host devices (added to the
+    caller's `XLA_FLAGS`); its last stdout line, parsed as JSON. Raises with the stderr's
+    tail if it fails."""
+    env = dict(os.environ)
+    env["XLA_FLAGS"] = (
+        env.get("XLA_FLAGS", "") + f" --xla_force_host_platform_device_count={devices}"
+    ).strip()
+    if devices > 1:  # forced host devices only make sense on the CPU
+        env["JAX_PLATFORMS"] = "cpu"
+    out = subprocess.run([sys.executable, "-m", *args], capture_output=True, text=True, env=env,
+                         cwd=Path(__file__).parent.parent)  # fmt: skip
+    if out.returncode != 0:
+        raise RuntimeError(f"{what} failed:\n{out.stderr[-3000:]}")
+    return json.loads(out.stdout.strip().splitlines()[-1])
 
 
 def _omegas(spec):

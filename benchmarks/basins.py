@@ -15,14 +15,12 @@ only the features and the stroboscopic points of each start stay on the host.
 
 import argparse
 import json
-import os
 import resource
-import subprocess
 import sys
 import time
 from pathlib import Path
 
-from ._worker import W9
+from ._worker import W9, run_on_devices
 
 
 def _peak_mb():
@@ -57,19 +55,8 @@ def _basins(spec):
 
 
 def _run_worker(spec, devices):
-    env = dict(os.environ)
-    env["XLA_FLAGS"] = (
-        env.get("XLA_FLAGS", "") + f" --xla_force_host_platform_device_count={devices}"
-    ).strip()
-    if devices > 1:  # forced host devices only make sense on the CPU
-        env["JAX_PLATFORMS"] = "cpu"
-    cmd = [sys.executable, "-m", "benchmarks.basins", "--worker", json.dumps(spec)]
-    out = subprocess.run(
-        cmd, capture_output=True, text=True, env=env, cwd=Path(__file__).parent.parent
-    )
-    if out.returncode != 0:
-        raise RuntimeError(f"basins worker {spec} failed:\n{out.stderr[-3000:]}")
-    return json.loads(out.stdout.strip().splitlines()[-1])
+    args = ["benchmarks.basins", "--worker", json.dumps(spec)]
+    return run_on_devices(args, devices, f"basins worker {spec}")
 
 
 def main(argv=None):

@@ -16,11 +16,9 @@ devices; the grid's peak memory is its max RSS.
 
 import argparse
 import json
-import os
 import resource
 import shutil
 import statistics
-import subprocess
 import sys
 import tempfile
 import time
@@ -28,7 +26,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ._worker import W9
+from ._worker import W9, run_on_devices
 
 AXES = {
     "omega-ic": """omega = {{ start = 100.0, stop = 900.0, num = {n} }}
@@ -155,19 +153,8 @@ def _grid(spec):
 
 
 def _run_worker(kind, spec, devices):
-    env = dict(os.environ)
-    env["XLA_FLAGS"] = (
-        env.get("XLA_FLAGS", "") + f" --xla_force_host_platform_device_count={devices}"
-    ).strip()
-    if devices > 1:
-        env["JAX_PLATFORMS"] = "cpu"
-    cmd = [sys.executable, "-m", "benchmarks.grid_scale", "--worker", kind, json.dumps(spec)]
-    out = subprocess.run(
-        cmd, capture_output=True, text=True, env=env, cwd=Path(__file__).parent.parent
-    )
-    if out.returncode != 0:
-        raise RuntimeError(f"{kind} worker failed:\n{out.stderr[-3000:]}")
-    return json.loads(out.stdout.strip().splitlines()[-1])
+    args = ["benchmarks.grid_scale", "--worker", kind, json.dumps(spec)]
+    return run_on_devices(args, devices, f"{kind} worker")
 
 
 def main(argv=None):

@@ -94,9 +94,10 @@ def branch_at(k_s):
         return params, rj.continuation(params, "omega", *OMEGA_RANGE, **BRANCH)
 
 
-def measure(k_s):
-    """One k_s: its branch's stable width, slope and ends."""
-    params, branch = branch_at(k_s)
+def measure(k_s, model=None):
+    """One k_s: its branch's stable width, slope and ends (`model`: its (params, branch),
+    if already continued)."""
+    params, branch = model or branch_at(k_s)
     width, slope, ends = stable_width(params, branch)
     return {"k_s": k_s, "width": width, "dwidth_dlogk": slope,
             "ends": [omega for omega, _ in ends],
@@ -108,7 +109,8 @@ def figure(out, quick=False) -> dict:
     """The stable width against k_s, Adam's climb from 20 MN/m, and the Neimark–Sacker curve
     in (k_s, ω)."""
     out = output_folder(out)
-    start = measure(K_START)
+    params, branch = branch_at(K_START)
+    start = measure(K_START, (params, branch))
     values = [10e6] if quick else np.geomspace(2e6, 200e6, 11)
     scan = sorted([start] + [measure(float(k)) for k in values if not np.isclose(k, K_START)],
                   key=lambda row: row["k_s"])  # fmt: skip
@@ -123,7 +125,6 @@ def figure(out, quick=False) -> dict:
         updates, state = optimizer.update(jnp.asarray(-path[-1]["dwidth_dlogk"] / 100), state)
         x = jnp.clip(optax.apply_updates(x, updates), *np.log(K_BOUNDS))
         path.append(measure(float(jnp.exp(x))))
-    params, branch = branch_at(K_START)
     fd_slope = stable_width(params, branch, fd_step=1e-3)[1]
     ns = [i for i, kind in enumerate(branch.special_type.values) if kind == "neimark_sacker"]
     curve = rj.continue_special_point(params, branch, ns[-1], "k_s", K_START,

@@ -1,7 +1,12 @@
 """Shared assertions and the catalogue of model points and solver paths of the test suite."""
 
 import dataclasses
+import json
 import logging
+import os
+import subprocess
+import sys
+from pathlib import Path
 
 import jax
 import numpy as np
@@ -14,6 +19,17 @@ def assert_significant(actual, desired, digits=6):
     actual, desired = np.asarray(actual, dtype=float), np.asarray(desired, dtype=float)
     unit = 10.0 ** (np.floor(np.log10(np.abs(desired))) - (digits - 1))
     np.testing.assert_array_less(np.abs(actual - desired), 0.55 * unit)
+
+
+def run_on_host_devices(script: str, devices: int) -> dict:
+    """`python -c script` in a fresh process with `devices` host devices (rotorjax's own
+    `ROTORJAX_HOST_DEVICES`, no `XLA_FLAGS`), from the repository root; its last stdout
+    line, parsed as JSON."""
+    env = {**os.environ, "ROTORJAX_HOST_DEVICES": str(devices), "JAX_PLATFORMS": "cpu"}
+    env.pop("XLA_FLAGS", None)
+    out = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True,
+                         env=env, check=True, cwd=Path(__file__).parent.parent)  # fmt: skip
+    return json.loads(out.stdout.strip().splitlines()[-1])
 
 
 # --- model points ---------------------------------------------------------------------------

@@ -1,23 +1,17 @@
 """Basins against independent truths: a textbook double well, the 1/√n convergence of
 fractions, shooting at the two-attractor speed, and independence of chunks and devices."""
 
-import json
-import os
-import subprocess
-import sys
-from pathlib import Path
-
 import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
+from helpers import run_on_host_devices
 
 import rotorjax as rj
 from rotorjax._basins import basins, disc_displacement_grid
 from rotorjax._basins._attractors import attractor_shares, group_starts
 from rotorjax._solution import SUCCESS
 
-ROOT = Path(__file__).parent.parent
 PARAMS = rj.RotorParams()  # β = 0
 CHEAP = dict(n_transient=200, n_record=16, samples_per_rev=128, lyapunov=False)
 TWO_ATTRACTOR_SPEED = 500.0  # rad/s: dry whip and the synchronous full annular rub
@@ -167,11 +161,7 @@ print(json.dumps({"devices": len(jax.devices()),
 
 
 def _run(devices):
-    env = {**os.environ, "ROTORJAX_HOST_DEVICES": str(devices), "JAX_PLATFORMS": "cpu"}
-    env.pop("XLA_FLAGS", None)
-    out = subprocess.run([sys.executable, "-c", SCRIPT], capture_output=True, text=True,
-                         env=env, check=True, cwd=ROOT)  # fmt: skip
-    return json.loads(out.stdout.strip().splitlines()[-1])
+    return run_on_host_devices(SCRIPT, devices)
 
 
 @pytest.fixture(scope="module")

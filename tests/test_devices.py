@@ -9,11 +9,10 @@ from pathlib import Path
 
 import jax
 import pytest
+from helpers import run_on_host_devices
 
 import rotorjax as rj
 from rotorjax._platform import cache_dir, host_device_count, use_all_cores
-
-ROOT = Path(__file__).parent.parent
 
 #: Results of `bifurcation` (sharded fixed steps, exponents included), `grid` (sharded), an
 #: adaptive smooth `bifurcation` (sharded) and an event-located exact one (chunks on one
@@ -41,11 +40,7 @@ print(json.dumps({"devices": len(jax.devices()),
 
 
 def _run(devices):
-    env = {**os.environ, "ROTORJAX_HOST_DEVICES": str(devices), "JAX_PLATFORMS": "cpu"}
-    env.pop("XLA_FLAGS", None)
-    out = subprocess.run([sys.executable, "-c", SCRIPT], capture_output=True, text=True,
-                         env=env, check=True, cwd=ROOT)  # fmt: skip
-    return json.loads(out.stdout.strip().splitlines()[-1])
+    return run_on_host_devices(SCRIPT, devices)
 
 
 @pytest.fixture(scope="module")
