@@ -71,6 +71,14 @@ from ._fe import fe_force_displacement as fe_force_displacement
 from ._fe import fe_linear_stiffness as fe_linear_stiffness
 from ._grid import first_rub_speed as first_rub_speed
 from ._grid import grid as grid
+from ._limits import LIMIT_BITS as LIMIT_BITS
+from ._limits import LIMIT_NAMES as LIMIT_NAMES
+from ._limits import UNCHECKED as UNCHECKED
+from ._limits import Limits as Limits
+from ._limits import shaft_stress as shaft_stress
+from ._limits import violation_names as violation_names
+from ._limits import violations as violations
+from ._params import FRICTION_LAWS as FRICTION_LAWS
 from ._params import RotorParams as RotorParams
 from ._params import with_coating_modulus as with_coating_modulus
 from ._params import with_field as with_field

@@ -13,6 +13,7 @@ from jaxtyping import Array, ArrayLike, Float
 from ._batching import can_shard, map_in_chunks, point_function
 from ._classify import MAX_PERIOD, N_LYAPUNOV, classify, lyapunov_scheme_name, stroboscopic_period
 from ._grid import check_axes
+from ._limits import flag_variables, limit_attrs, violations
 from ._params import RotorParams, with_field
 from ._simulate import run_simulation
 from ._solver import SOLVER_DEFAULTS, SolverConfig, solver_config
@@ -87,6 +88,7 @@ def _analyse_point(params, omega, y0, s: _Settings):
         y_final=sol.y_final,
         contact_fraction=sol.contact_fraction,
         max_penetration=sol.max_penetration,
+        max_deflection=sol.max_deflection,
         max_normal_force=sol.max_normal_force,
         n_contact_changes=sol.n_contact_changes,
         status=sol.status,
@@ -174,10 +176,12 @@ def bifurcation(
       `steps_per_rev`, `contact`, `epsilon`, ...), with its defaults.
 
     **Returns:** an `xarray.Dataset` with dims (parameter, ic, revolution, state): `strobe`
-    (the chosen `state`, m or m/s), `poincare`, the diagnostics, `period`, `settling_period`,
-    `converged`, `rub_form` and, with `lyapunov=True`, `lyapunov` (1/s),
-    `chaos_threshold` and `motion`. Its attributes record the solver settings and the
-    scheme of the exponent (`lyapunov_scheme`).
+    (the chosen `state`, m or m/s), `poincare`, the diagnostics (`max_penetration`,
+    `max_deflection` (m), …), `period`, `settling_period`, `converged`, `rub_form`, the
+    validity flags `violations` (an int mask, bit i: `LIMIT_NAMES[i]`) and `valid`
+    (checked on the host against `params.limits`) and, with `lyapunov=True`, `lyapunov`
+    (1/s), `chaos_threshold` and `motion`. Its attributes record the solver settings, the
+    limits (`limit_*`) and the scheme of the exponent (`lyapunov_scheme`).
     """
     if state not in STATE_NAMES:
         raise ValueError(
@@ -222,7 +226,12 @@ def bifurcation(
             params, parameter, flat_values, flat_y0, omega_fixed, settings, batch_size, progress
         )
         out = {k: v.reshape((values_np.size, n_ics, *v.shape[1:])) for k, v in out.items()}
-    return _dataset(out, parameter, values_np, n_ics, state, continuation, settings)
+    out["violations"] = violations(out["max_deflection"], out["max_penetration"],
+                                   out["contact_fraction"], params,
+                                   at={parameter: values_np[:, None]})  # fmt: skip
+    ds = _dataset(out, parameter, values_np, n_ics, state, continuation, settings)
+    ds.attrs.update(limit_attrs(params))
+    return ds
 
 
 def _run_batches(params, parameter, values, y0s, omega, settings, batch_size, progress):
@@ -257,7 +266,9 @@ def _dataset(out, parameter, values, n_ics, state, continuation, settings) -> xr
                     "units": "m/s" if state.startswith("d") else "m"}),
     }  # fmt: skip
     for name, value in out.items():
-        data[name] = ((*dims, *trailing.get(name, ())), value, attrs(name))
+        if name != "violations":
+            data[name] = ((*dims, *trailing.get(name, ())), value, attrs(name))
+    data.update(flag_variables(dims, out["violations"]))
     coords = {
         parameter: (parameter, values, {"units": AXIS_UNITS.get(parameter, "")}),
         "ic": np.arange(n_ics),

@@ -374,15 +374,17 @@ def contact_force_components(
 
 
 def coulomb_force_components(
-    dz: ArrayLike, dy: ArrayLike, normal: ArrayLike, mu: ArrayLike
+    dz: ArrayLike, dy: ArrayLike, normal: ArrayLike, mu: ArrayLike, slip_sign: ArrayLike = 1.0
 ) -> tuple[Float[Array, "..."], Float[Array, "..."]]:
-    """`contact_force_components` with F_T = μ F_N (Eq. 24–25), dividing F_N by δ once.
+    """`contact_force_components` with F_T = μ F_N sgn(v_s) (Eq. 24–25; `slip_sign` = 1 is
+    the paper's law), dividing F_N by δ once.
 
     The single division matters for speed: XLA's CPU fusion re-evaluates an elementwise
     chain (the contact law) inside every consumer, but not past an expensive op like this.
     """
     normal_per_delta = _per_unit_distance(dz, dy)(normal)
-    return _components(dz, dy, normal_per_delta, jnp.asarray(mu) * normal_per_delta)
+    mu = jnp.asarray(mu) if isinstance(slip_sign, float) else jnp.asarray(mu) * slip_sign
+    return _components(dz, dy, normal_per_delta, mu * normal_per_delta)
 
 
 def _per_unit_distance(dz, dy):

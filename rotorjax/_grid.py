@@ -1,5 +1,6 @@
 """Cartesian parameter grids of `simulate`, vmapped, labelled with xarray."""
 
+import dataclasses
 from collections.abc import Mapping, Sequence
 
 import jax.numpy as jnp
@@ -8,6 +9,7 @@ import xarray as xr
 from jaxtyping import ArrayLike, Float
 
 from ._batching import can_shard, map_in_chunks, point_function
+from ._limits import flag_variables, limit_attrs, violations
 from ._params import NUMERIC_FIELDS, RotorParams, with_field
 from ._simulate import check_rk4_stability, run_simulation
 from ._solver import solver_config
@@ -92,8 +94,11 @@ def grid(
       depend on the number of devices.
     - `**solver`: `SolverConfig` settings, with its defaults.
 
-    **Returns:** an `xarray.Dataset` with one dimension per axis, in the given order. A
-    failed point is marked in `status` and does not affect the others.
+    **Returns:** an `xarray.Dataset` with one dimension per axis, in the given order: the
+    diagnostics (`contact_fraction`, `max_penetration`, `max_deflection`, …, `status`), the
+    validity flags `violations` (an int mask, bit i: `LIMIT_NAMES[i]`) and `valid`, checked
+    on the host against `params.limits` (also in the attributes, `limit_*`), and what
+    `keep` asks for. A failed point is marked in `status` and does not affect the others.
     """
     cfg = solver_config(**solver).resolved()
     checked = check_axes(params, axes, rk4_steps=cfg.fixed_rk4_steps)
@@ -105,7 +110,13 @@ def grid(
     point = point_function(_grid_point, names=tuple(mesh))
     sol = map_in_chunks(point, (params, cfg), (omegas, values), chunk_size=chunk_size,
                         shard=can_shard(cfg))  # fmt: skip
-    return _to_dataset(sol, names, [checked[n] for n in names], shape, keep)
+    at = {n: m.reshape(-1) for n, m in mesh.items()}
+    mask = violations(sol.max_deflection, sol.max_penetration, sol.contact_fraction, params,
+                      at=at)  # fmt: skip
+    sol = dataclasses.replace(sol, violations=mask)
+    ds = _to_dataset(sol, names, [checked[n] for n in names], shape, keep)
+    ds.attrs.update(limit_attrs(params))
+    return ds
 
 
 def _grid_point(shared, batched, *, names):
@@ -121,9 +132,10 @@ def _to_dataset(sol, names, coords, shape, keep=("poincare",)) -> xr.Dataset:
         x = np.asarray(x)
         return x.reshape(shape + x.shape[1:])
 
-    diagnostics = ("contact_fraction", "max_penetration", "max_normal_force",
+    diagnostics = ("contact_fraction", "max_penetration", "max_deflection", "max_normal_force",
                    "n_contact_changes", "first_contact_time", "status")  # fmt: skip
     data = {n: (names, grid_array(getattr(sol, n)), attrs(n)) for n in diagnostics}
+    data.update(flag_variables(names, grid_array(sol.violations)))
     if "poincare" in keep:
         data["poincare"] = ([*names, "revolution", "state"], grid_array(sol.poincare),
                             attrs("poincare"))  # fmt: skip

@@ -10,8 +10,12 @@ import numpy as np
 from jaxtyping import Array, ArrayLike, Float
 
 from . import _contact, _shaft
+from ._limits import Limits
 
 KhConvention = Literal["internal", "external", "given"]
+FrictionLaw = Literal["paper", "slip"]
+#: The friction laws of `RotorParams.friction`.
+FRICTION_LAWS = ("paper", "slip")
 
 
 def _as_float(x):
@@ -48,6 +52,12 @@ class RotorParams(eqx.Module):
     - `k_h_given`: k_h (N/m^1.5) when `k_h_convention="given"`.
     - `k_eq_factor`, `alpha_factor`: multipliers (default 1) on Eq. (16)'s k_eq and α;
       what `rotorjax.calibrate` fits to a force–displacement curve.
+    - `slip_width`: the slip speed (m/s) over which `friction="slip"` regularises the sign
+      of the slip, sgn(v) ≈ v/√(v² + w²) (default 0.01 m/s).
+    - `friction` (static): `"paper"` (default; Eq. 24, F_T = μ F_N against the spin, whatever
+      the whirl does) or `"slip"` (Coulomb friction against the slip speed at the contact
+      point, v_s = R1 ω + the tangential relative velocity of disc and casing; SPEC §5).
+    - `limits`: the validity envelope (`rotorjax.Limits`), where results are flagged.
     - `k_h_convention` (static): the Hertz stiffness k_h of the coated contact (SPEC §2.1):
       `"internal"` (default; disc inside the concave casing, R* = R1 R2/(R2 − R1)),
       `"external"` (R* = R1 R2/(R1 + R2)) or `"given"` (`k_h_given`).
@@ -76,7 +86,10 @@ class RotorParams(eqx.Module):
     k_h_given: Float[Array, "*batch"] = _param(np.nan)  # k_h when k_h_convention="given"
     k_eq_factor: Float[Array, "*batch"] = _param(1.0)  # calibration multiplier on Eq. (16) k_eq
     alpha_factor: Float[Array, "*batch"] = _param(1.0)  # calibration multiplier on Eq. (16) α
+    slip_width: Float[Array, "*batch"] = _param(0.01)  # slip-sign regularisation, m/s
     k_h_convention: KhConvention = eqx.field(static=True, default="internal")
+    friction: FrictionLaw = eqx.field(static=True, default="paper")
+    limits: Limits = eqx.field(default_factory=Limits)
 
     def __check_init__(self):
         _validate(self)
@@ -187,7 +200,9 @@ def with_field(params: RotorParams, name: str, value: ArrayLike) -> RotorParams:
 
 
 NUMERIC_FIELDS = tuple(
-    f.name for f in dataclasses.fields(RotorParams) if not f.metadata.get("static", False)
+    f.name
+    for f in dataclasses.fields(RotorParams)
+    if not f.metadata.get("static", False) and f.name != "limits"
 )
 
 # --- validation --------------------------------------------------------------------------
@@ -195,7 +210,7 @@ NUMERIC_FIELDS = tuple(
 _UNITS = {
     "m1": "kg", "m2": "kg", "e": "m", "R1": "m", "R2": "m", "l": "m", "r": "m", "E": "Pa",
     "c_eq": "N·s/m", "k_c": "N/m", "k_s": "N/m", "c_s": "N·s/m", "E1": "Pa", "E2": "Pa",
-    "delta0": "m", "k_h_given": "N/m^1.5",
+    "delta0": "m", "k_h_given": "N/m^1.5", "slip_width": "m/s",
 }  # fmt: skip
 _POSITIVE = (
     "m1",
@@ -214,6 +229,7 @@ _POSITIVE = (
     "delta0",
     "k_eq_factor",
     "alpha_factor",
+    "slip_width",
 )
 
 
@@ -254,6 +270,14 @@ def _validate(params: RotorParams) -> None:
         raise ValueError(
             f"RotorParams.k_h_convention = {params.k_h_convention!r} is not allowed: "
             "must be 'internal', 'external' or 'given'"
+        )
+    if params.friction not in FRICTION_LAWS:
+        raise ValueError(
+            f"RotorParams.friction = {params.friction!r} is not allowed: must be 'paper' or 'slip'"
+        )
+    if not isinstance(params.limits, Limits):
+        raise ValueError(
+            f"RotorParams.limits = {params.limits!r} is not allowed: must be a rotorjax.Limits"
         )
     if params.k_h_convention == "given":
         _check(params, "k_h_given", lambda v: v > 0, "> 0 when k_h_convention='given'")

@@ -9,6 +9,10 @@ from ._params import RotorParams
 from ._solution import Solution
 
 MM = 1e3  # m → mm
+#: The colour and legend entry of results outside the validity envelope (`rotorjax.Limits`):
+#: a light grey, distinct from the basins' unsettled (0.75) and failed (0.4) greys.
+ENVELOPE_GREY = "0.82"
+ENVELOPE_LABEL = "outside validity envelope"
 
 
 def _axes(ax, **subplot_kw):
@@ -20,7 +24,9 @@ def _axes(ax, **subplot_kw):
     return fig, ax
 
 
-def plot_bifurcation(ds, *, color_by: str | None = None, ax=None, markersize: float = 1.0):
+def plot_bifurcation(
+    ds, *, color_by: str | None = None, ax=None, markersize: float = 1.0, envelope: bool = True
+):
     """Bifurcation diagram: `strobe` (mm) against the swept parameter.
 
     **Arguments:**
@@ -30,15 +36,24 @@ def plot_bifurcation(ds, *, color_by: str | None = None, ax=None, markersize: fl
       `"rub_form"` or `"status"`.
     - `ax`: the matplotlib `Axes` to draw in (None: a new figure).
     - `markersize`: the marker size (points).
+    - `envelope`: grey out the points outside the validity envelope (`ds.valid` False;
+      `ENVELOPE_GREY`, legend entry "outside validity envelope"); a dataset without
+      `valid` has none.
 
-    **Returns:** (figure, axes).
+    **Returns:** (figure, axes). The first line holds the valid points (without
+    `color_by`), the greyed points come last.
     """
     fig, ax = _axes(ax)
     parameter = next(d for d in ds.strobe.dims if d not in ("ic", "revolution"))
     strobe = ds.strobe.transpose(parameter, "ic", "revolution").values * MM
     x = np.broadcast_to(ds[parameter].values[:, None, None], strobe.shape)
+    outside = np.zeros(strobe.shape, dtype=bool)
+    if envelope and "valid" in ds:
+        outside = np.broadcast_to(~ds.valid.transpose(parameter, "ic").values[..., None],
+                                  strobe.shape)  # fmt: skip
+    inside = ~outside
     if color_by is None:
-        ax.plot(x.ravel(), strobe.ravel(), ",", color="k", markersize=markersize)
+        ax.plot(x[inside], strobe[inside], ",", color="k", markersize=markersize)
     else:
         if color_by not in ds:
             raise ValueError(f"color_by = {color_by!r}: the dataset has no {color_by!r} variable")
@@ -50,9 +65,14 @@ def plot_bifurcation(ds, *, color_by: str | None = None, ax=None, markersize: fl
 
         cmap = [colormaps["tab10"](i % 10) for i in range(len(names))]
         for code, name in enumerate(names):
-            mask = codes == code
+            mask = (codes == code) & inside
             if mask.any():
                 ax.plot(x[mask], strobe[mask], ".", ms=markersize * 2, color=cmap[code], label=name)
+    if outside.any():
+        marker, size = (",", markersize) if color_by is None else (".", markersize * 2)
+        ax.plot(x[outside], strobe[outside], marker, ms=size, color=ENVELOPE_GREY,
+                label=ENVELOPE_LABEL)  # fmt: skip
+    if color_by is not None or outside.any():
         _legend_outside(ax, markerscale=4)
     unit = ds[parameter].attrs.get("units", "")
     ax.set_xlabel(f"{parameter} ({unit})" if unit else parameter)
@@ -69,6 +89,8 @@ def _legend_outside(ax, **kwargs):
 #: Marker of each special point of `plot_branch`.
 _SPECIAL_MARKERS = {"fold": "s", "period_doubling": "D", "neimark_sacker": "o",
                     "branch_point": "^", "grazing": "v", "contact_loss": "P"}  # fmt: skip
+#: The branch's points outside the validity envelope: darker than the brute-force points.
+_BRANCH_GREY = "0.55"
 _BRANCH_QUANTITIES = ("max_radius", "mean_radius", "max_penetration", "min_penetration",
                       "strobe")  # fmt: skip
 
@@ -87,7 +109,9 @@ def plot_branch(branch, *, y: str | None = None, bifurcation=None, state: str = 
     - `state`: the state of `"strobe"` (`STATE_NAMES`; default that of `bifurcation`).
     - `ax`: the matplotlib `Axes` to draw in (None: a new figure).
 
-    **Returns:** (figure, axes). The legend sits outside the axes, off the data.
+    **Returns:** (figure, axes). Points outside the validity envelope (`branch.valid`
+    False) are drawn grey, solid or dashed as their stability, with the legend entry
+    "outside validity envelope". The legend sits outside the axes, off the data.
     """
     fig, ax = _axes(ax)
     y = y or ("strobe" if bifurcation is not None else "max_radius")
@@ -98,7 +122,7 @@ def plot_branch(branch, *, y: str | None = None, bifurcation=None, state: str = 
     param = branch.attrs["param"]
     if bifurcation is not None:
         state = bifurcation.strobe.attrs.get("state", state)
-        plot_bifurcation(bifurcation, ax=ax)
+        plot_bifurcation(bifurcation, ax=ax, envelope=False)
         ax.lines[-1].set_color("0.6")
         ax.lines[-1].set_label("brute force")
     x = branch[param].values
@@ -109,12 +133,17 @@ def plot_branch(branch, *, y: str | None = None, bifurcation=None, state: str = 
         values = branch[y].values * MM
         special = _special_quantity(branch, y) * MM
     stable = branch.stable.values
-    edges = np.flatnonzero(np.diff(stable.astype(int))) + 1
+    inside = branch.valid.values if "valid" in branch else np.ones(stable.size, dtype=bool)
+    kind = 2 * stable.astype(int) + inside.astype(int)
+    edges = np.flatnonzero(np.diff(kind)) + 1
     for run in np.split(np.arange(stable.size), edges):
         piece = np.arange(run[0], min(run[-1] + 2, stable.size))  # joined to the next run
-        ax.plot(x[piece], values[piece], "-" if stable[run[0]] else "--", color="C0", lw=1.2)
+        ax.plot(x[piece], values[piece], "-" if stable[run[0]] else "--",
+                color="C0" if inside[run[0]] else _BRANCH_GREY, lw=1.2)  # fmt: skip
     ax.plot([], [], "-", color="C0", label="stable")
     ax.plot([], [], "--", color="C0", label="unstable")
+    if not inside.all():
+        ax.plot([], [], "-", color=_BRANCH_GREY, label=ENVELOPE_LABEL)
     kinds = branch.special_type.values
     for kind, marker in _SPECIAL_MARKERS.items():
         chosen = kinds == kind
@@ -258,7 +287,10 @@ def plot_basin_fractions(fractions, *, hysteresis=None, ax=None):
     - `ax`: the matplotlib `Axes` to draw in (None: a new figure).
 
     **Returns:** (figure, axes): one `PolyCollection` per band (attractors in id order,
-    then unsettled and failed where they occur). The legend sits outside the axes.
+    then unsettled and failed where they occur). Where an attractor is outside the
+    validity envelope (`fractions.valid` False), its band is greyed out around that value
+    (hatched `ENVELOPE_GREY` patches, legend entry "outside validity envelope"). The legend
+    sits outside the axes.
     """
     from ._basins._sweep import UNMATCHED, hysteresis_labels
 
@@ -276,6 +308,14 @@ def plot_basin_fractions(fractions, *, hysteresis=None, ax=None):
     ax.stackplot(x[order], *layers, labels=[b[2] for b in bands], colors=colours,
                  edgecolor="white", lw=0.5)  # fmt: skip
     handles = ax.get_legend_handles_labels()[0]
+    if "valid" in fractions:
+        outside = [~fractions.valid.sel(attractor=a).values[order] if a >= 0
+                   else np.zeros(x.size, dtype=bool) for a, *_ in bands]  # fmt: skip
+        if _grey_out_bands(ax, x[order], layers, outside):
+            from matplotlib.patches import Patch
+
+            handles.append(Patch(facecolor=ENVELOPE_GREY, edgecolor="0.3", hatch="///",
+                                 label=ENVELOPE_LABEL))  # fmt: skip
     if hysteresis is not None:
         from matplotlib.lines import Line2D
 
@@ -298,6 +338,32 @@ def plot_basin_fractions(fractions, *, hysteresis=None, ax=None):
     ax.set_ylabel("basin fraction")
     _legend_outside(ax, handles=handles)
     return fig, ax
+
+
+def _grey_out_bands(ax, x, layers, outside):
+    """Hatched grey patches over each band of a stack plot (`layers` over `x`, ascending)
+    where `outside` is True: from halfway to the previous value to halfway to the next (the
+    bands are linear in between). **Returns:** whether any was drawn."""
+    from matplotlib.patches import Polygon
+
+    upper = np.cumsum(layers, axis=0)
+    lower = upper - np.asarray(layers)
+    mid = (x[1:] + x[:-1]) / 2
+    left, right = np.concatenate([x[:1], mid]), np.concatenate([mid, x[-1:]])
+    drawn = False
+    for band, flags in enumerate(outside):
+        for i in np.flatnonzero(flags):
+            xs = np.unique([left[i], x[i], right[i]])
+            lo = np.interp(xs, x, lower[band])
+            hi = np.interp(xs, x, upper[band])
+            if np.all(hi - lo <= 0):
+                continue
+            corners = np.concatenate([np.stack([xs, hi], 1), np.stack([xs[::-1], lo[::-1]], 1)])
+            patch = Polygon(corners, closed=True, facecolor=ENVELOPE_GREY, alpha=0.85,
+                            edgecolor="0.3", hatch="///", lw=0, label="_nolegend_")  # fmt: skip
+            ax.add_patch(patch)
+            drawn = True
+    return drawn
 
 
 def plot_basin_image(ds, n: int, *, branch=None, ax=None):

@@ -19,6 +19,7 @@ from . import _store
 from ._batching import can_shard
 from ._classify import classify
 from ._grid import set_fields
+from ._limits import UNCHECKED, mask_attrs, violations
 from ._simulate import run_simulation
 from ._study import IC_AXIS, GridStudy
 from ._variables import attrs
@@ -29,6 +30,7 @@ _STORED = {
     "status": (None, ()),
     "contact_fraction": ("diagnostics", ()),
     "max_penetration": ("diagnostics", ()),
+    "max_deflection": ("diagnostics", ()),
     "max_normal_force": ("diagnostics", ()),
     "n_contact_changes": ("diagnostics", ()),
     "first_contact_time": ("diagnostics", ()),
@@ -39,11 +41,14 @@ _STORED = {
     "period": ("motion", ()),
     "motion": ("motion", ()),
 }
-_INTEGER = ("status", "n_contact_changes", "rub_form", "period", "motion")
+_INTEGER = ("status", "n_contact_changes", "rub_form", "period", "motion", "violations")
 VARIABLES = {
     name: (group, dims, {**attrs(name), **({"missing": -1} if name in _INTEGER else {})})
     for name, (group, dims) in _STORED.items()
 }
+#: With the diagnostics, the validity mask (`rotorjax.Limits`), computed on the host from
+#: them as each chunk is written; -1 (`UNCHECKED`) where no chunk has been written yet.
+VARIABLES["violations"] = ("diagnostics", (), {**mask_attrs(), "missing": UNCHECKED})
 
 
 def _point(params, omega, y0, values, *, names, cfg, outputs, n_lyapunov):
@@ -55,6 +60,7 @@ def _point(params, omega, y0, values, *, names, cfg, outputs, n_lyapunov):
         "status": sol.status,
         "contact_fraction": sol.contact_fraction,
         "max_penetration": sol.max_penetration,
+        "max_deflection": sol.max_deflection,
         "max_normal_force": sol.max_normal_force,
         "n_contact_changes": sol.n_contact_changes,
         "first_contact_time": sol.first_contact_time,
@@ -66,7 +72,7 @@ def _point(params, omega, y0, values, *, names, cfg, outputs, n_lyapunov):
         "motion": classes.motion,
     }
     wanted = [n for n, (group, *_) in VARIABLES.items() if group is None or group in outputs]
-    return {n: out[n] for n in wanted}
+    return {n: out[n] for n in wanted if n in out}  # `violations` is the host's
 
 
 def _batch(params, omega, y0, values, **static):
@@ -146,6 +152,8 @@ def run_grid_study(
             name: (VARIABLES[name][1], info.shape[1:], info.dtype, VARIABLES[name][2])
             for name, info in lowered.out_info.items()
         }
+        if "diagnostics" in study.outputs:
+            variables["violations"] = ((), (), np.dtype(np.int64), VARIABLES["violations"][2])
         _store.create_store(store, study, variables)
     store_group = _store.open_group(store, writable=True)
     done = _store.done_mask(store_group)
@@ -234,6 +242,13 @@ def _finish(store_group, study, chunks, result, bar):
 
     Returns (points written, seconds spent writing, not waiting for the result)."""
     host = {name: np.asarray(value) for name, value in result.items()}
+    if "diagnostics" in study.outputs:
+        points = np.concatenate([_chunk_index(study, k) for k in chunks])
+        swept = dict(zip(_param_axes(study), _inputs(study, points)[2], strict=True))
+        host["violations"] = violations(
+            host["max_deflection"][: points.size], host["max_penetration"][: points.size],
+            host["contact_fraction"][: points.size], study.params, at=swept,
+        )  # fmt: skip
     t0 = time.perf_counter()
     size, written = study.chunk_size, 0
     for j, k in enumerate(chunks):

@@ -28,7 +28,7 @@ from ._contact import SmoothContact
 from ._params import NUMERIC_FIELDS, RotorParams, with_field
 from ._simulate import check_omega, check_rk4_stability, check_state
 from ._solver import SOLVER_DEFAULTS, rk4_stepper, stack_state, unstack_state
-from ._vector_field import STATE_NAMES, Coefficients, penetration, rub_forces
+from ._vector_field import STATE_NAMES, Coefficients, penetration
 
 #: Scalar responses besides the stroboscopic state components (`STATE_NAMES`).
 RESPONSES = ("mean_amplitude", "max_penetration", "max_normal_force")
@@ -142,8 +142,8 @@ def response_value(
     if response == "max_penetration":
         return _smooth_max(jax.vmap(penetration, (0, None))(samples, params.delta0), width)
     coeffs = Coefficients.from_params(params)
-    contact = SmoothContact(epsilon)
-    normal = jax.vmap(lambda y: rub_forces(y, coeffs, contact)[0])(samples)
+    law = SmoothContact(epsilon).law(coeffs.k_h, coeffs.k_c, coeffs.chi)
+    normal = law(jax.vmap(penetration, (0, None))(samples, params.delta0))
     return _smooth_max(normal, width)
 
 

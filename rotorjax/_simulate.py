@@ -6,6 +6,7 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import ArrayLike, Float
 
+from ._limits import UNCHECKED
 from ._params import RotorParams
 from ._solution import NONFINITE, SUCCESS, Solution
 from ._solver import SOLVER_DEFAULTS, ContactMode, SolverConfig, scheme_for
@@ -36,10 +37,12 @@ def run_simulation(params: RotorParams, omega, y0, cfg: SolverConfig) -> Solutio
         contact_fraction=window.contact_fraction,
         max_penetration=stats.max_p,
         max_normal_force=normal,
+        max_deflection=jnp.sqrt(stats.max_r2),
         n_contact_changes=stats.changes,
         first_contact_time=stats.first_contact,
         n_solves=stats.n_solves,
         status=status,
+        violations=jnp.asarray(UNCHECKED),  # checked on the host, after the solve
     )
 
 
@@ -96,7 +99,10 @@ def simulate_config(params: RotorParams, omega, y0, cfg: SolverConfig) -> Soluti
     cfg = cfg.resolved()
     omega = check_omega(omega)
     check_rk4_stability(params, omega, cfg.fixed_rk4_steps)
-    return _simulate(params, omega, check_state(y0), cfg)
+    sol = _simulate(params, omega, check_state(y0), cfg)
+    if any(isinstance(x, jax.core.Tracer) for x in jax.tree_util.tree_leaves(sol)):
+        return sol  # traced: `violations` stays UNCHECKED (Solution.check_limits)
+    return sol.check_limits(params)
 
 
 def simulate(
@@ -147,8 +153,10 @@ def simulate(
     - `adaptive`: None (the mode's default), True or False.
 
     **Returns:** a `Solution`. Works under `jax.vmap` over `omega`, `y0` and any field of
-    `params`; failures are reported in `Solution.status`, never raised. Every default is
-    `SolverConfig`'s.
+    `params`; failures are reported in `Solution.status`, never raised. The validity
+    limits (`params.limits`) are checked on the host after the solve (`Solution.violations`,
+    `Solution.valid`; under a JAX transformation, unchecked until `check_limits`). Every
+    default is `SolverConfig`'s.
     """
     cfg = SolverConfig(
         n_transient=n_transient, n_record=n_record, samples_per_rev=samples_per_rev,

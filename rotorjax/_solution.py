@@ -1,11 +1,15 @@
 """What a solve returns: `Solution`, and the status codes that say what failed."""
 
+import dataclasses
+
 import diffrax
 import equinox as eqx
 import jax.numpy as jnp
 import numpy as np
 import optimistix as optx
 from jaxtyping import Array, Bool, Float, Int
+
+from . import _limits
 
 #: Status codes of `Solution.status` (and `PeriodicOrbit.status`); `STATUS_NAMES[code]`.
 SUCCESS = 0
@@ -69,6 +73,9 @@ class Solution(eqx.Module):
     - `y_final`: the state at the end of the recorded window, shape (8,).
     - `contact_fraction`: the share of the recorded window in contact (p > 0).
     - `max_penetration`: the largest p over the recorded window (m).
+    - `max_deflection`: the largest disc deflection √(z1² + y1²) over the recorded window
+      (m): over every step end of the fixed-step paths, the saved points of the adaptive
+      path, and the segment ends (samples and contact changes) of the event-located path.
     - `max_normal_force`: F_N at that penetration, by the solve's contact law (N).
     - `n_contact_changes`: contact onsets plus losses in the recorded window.
     - `first_contact_time`: the first onset from t = 0 (s; inf when there is none).
@@ -76,6 +83,10 @@ class Solution(eqx.Module):
       steps. The event-located exact path makes one per sample interval plus one per
       contact change.
     - `status`: a code of `STATUS_NAMES` (0 is success).
+    - `violations`: the validity limits passed (`rotorjax.Limits`), an int mask (bit i:
+      `LIMIT_NAMES[i]`; 0: valid), checked by `simulate` on the host after the solve. Under
+      a JAX transformation (vmap, jit, grad) it cannot be, and is `UNCHECKED` (−1):
+      `check_limits(params)` checks a concrete result afterwards.
     """
 
     omega: Float[Array, "*batch"]
@@ -87,10 +98,12 @@ class Solution(eqx.Module):
     contact_fraction: Float[Array, "*batch"]
     max_penetration: Float[Array, "*batch"]
     max_normal_force: Float[Array, "*batch"]
+    max_deflection: Float[Array, "*batch"]
     n_contact_changes: Int[Array, "*batch"]
     first_contact_time: Float[Array, "*batch"]
     n_solves: Int[Array, "*batch"]
     status: Int[Array, "*batch"]
+    violations: Int[Array, "*batch"]
 
     @property
     def succeeded(self) -> Bool[Array, "*batch"]:
@@ -101,3 +114,27 @@ class Solution(eqx.Module):
     def status_name(self):
         """The status as a string, or a NumPy array of strings for a batch."""
         return status_name(self.status)
+
+    @property
+    def valid(self) -> Bool[Array, "*batch"]:
+        """Whether the point is inside every validity limit (`violations == 0`; an
+        unchecked point is not)."""
+        return self.violations == 0
+
+    @property
+    def violation_names(self) -> list[str]:
+        """The limits an unbatched solution passed, by name ([] when valid)."""
+        return _limits.violation_names(self.violations)
+
+    def check_limits(self, params) -> "Solution":
+        """This solution with `violations` computed for `params` (its `limits`): host NumPy,
+        for a concrete (possibly batched) result, e.g. after `jax.vmap(simulate)`.
+
+        **Arguments:**
+
+        - `params`: the model (`RotorParams`) it was solved with; fields batched like the
+          solution broadcast against it.
+        """
+        mask = _limits.violations(self.max_deflection, self.max_penetration,
+                                  self.contact_fraction, params)  # fmt: skip
+        return dataclasses.replace(self, violations=mask)

@@ -18,6 +18,7 @@ import numpy as np
 import xarray as xr
 import zarr
 
+from ._limits import is_valid, limit_attrs, valid_attrs
 from ._solution import STATUS_NAMES
 from ._variables import AXIS_UNITS as _UNITS
 from ._vector_field import STATE_NAMES
@@ -49,6 +50,7 @@ def _attrs(study) -> dict:
         "grid_shape": list(study.shape),
         "chunk_size": study.chunk_size,
         "n_points": study.n_points,
+        **limit_attrs(study.params),
         "n_chunks": study.n_chunks,
     }
 
@@ -212,8 +214,9 @@ def open_grid(path) -> xr.Dataset:
     - `path`: the zarr store that `run_grid_study` writes.
 
     **Returns:** the dataset, loaded into memory; `computed` marks the finished points
-    (unfinished ones read as NaN, or -1 for integer codes). `xarray.open_zarr(path)` is the
-    lazy flat view (dim `point`, C order over `attrs["grid_dims"]`).
+    (unfinished ones read as NaN, or -1 for integer codes); with the diagnostics, `valid`
+    (`violations` == 0, against the limits in the `limit_*` attributes).
+    `xarray.open_zarr(path)` is the lazy flat view (dim `point`, C order over `attrs["grid_dims"]`).
     """
     flat = xr.open_zarr(path)
     dims = flat.attrs["grid_dims"].split()
@@ -226,6 +229,9 @@ def open_grid(path) -> xr.Dataset:
             data[name] = ((*dims, *var.dims[1:]), values, var.attrs)
     done = np.repeat(flat.done.values, chunk)[: int(np.prod(shape))].reshape(shape)
     data["computed"] = (dims, done, {"long_name": "point computed"})
+    if "violations" in data:
+        dims_v, mask, _ = data["violations"]
+        data["valid"] = (dims_v, is_valid(mask), valid_attrs())
     coords = {d: flat[d] for d in dims}
     coords["state"] = flat["state"]
     if "y0" in flat:

@@ -89,6 +89,7 @@ class GridStudy:
         """Everything that determines the results, as plain JSON-able values."""
         fields = {n: float(getattr(self.params, n)) for n in NUMERIC_FIELDS}
         fields["k_h_convention"] = self.params.k_h_convention
+        fields["friction"] = self.params.friction
         return {
             "axes": {k: v.tolist() for k, v in self.axes.items()},
             "initial_states": None if self.initial_states is None else self.initial_states.tolist(),
@@ -233,15 +234,15 @@ def _run(table, fail):
 
 
 def _params(table, axes, fail):
-    allowed = (*NUMERIC_FIELDS, "E_coating", "k_h_convention")
+    allowed = (*NUMERIC_FIELDS, "E_coating", "k_h_convention", "friction")
     _check_keys(table, allowed, "params.", fail)
     swept = set(axes) | ({"E1", "E2"} if "E_coating" in axes else set())
     for key, value in table.items():
         if key in swept or (key == "E_coating" and {"E1", "E2"} & set(axes)):
             fail(f"params.{key} is also set by an axis: give it in one place")
-        if key == "k_h_convention":
+        if key in ("k_h_convention", "friction"):
             if not isinstance(value, str):
-                fail(f"params.k_h_convention = {value!r} is not allowed: must be a string")
+                fail(f"params.{key} = {value!r} is not allowed: must be a string")
         elif not _is_number(value):
             fail(f"params.{key} = {value!r} is not allowed: must be a number")
     fields = dict(table)

@@ -16,6 +16,7 @@ VARIABLES = {
     "ts": {"units": "s", "long_name": "sample times"},
     "contact_fraction": {"units": "1", "long_name": "share of the recorded window in contact"},
     "max_penetration": {"units": "m", "long_name": "largest penetration p = δ − δ0"},
+    "max_deflection": {"units": "m", "long_name": "largest disc deflection sqrt(z1² + y1²)"},
     "max_normal_force": {"units": "N", "long_name": "normal force at the largest penetration"},
     "n_contact_changes": {"units": "1", "long_name": "contact onsets plus losses"},
     "first_contact_time": {"units": "s", "long_name": "first contact onset (inf: none)"},

@@ -13,6 +13,7 @@ from ._contact import (
     coulomb_force_components,
     relative_distance,
 )
+from ._friction import slip_sign, slip_speed
 from ._params import RotorParams
 
 STATE_NAMES = ("z1", "y1", "z2", "y2", "dz1", "dy1", "dz2", "dy2")
@@ -36,6 +37,9 @@ class Coefficients(eqx.Module):
     delta0: Array
     inv_m1: Array  # 1/m1 and 1/m2, so that the hot loop multiplies instead of dividing
     inv_m2: Array
+    R1: Array  # disc radius, m (the slip speed R1 ω)
+    slip_width: Array  # m/s
+    friction: str = eqx.field(static=True, default="paper")
 
     @classmethod
     def from_params(cls, params: RotorParams) -> "Coefficients":
@@ -43,7 +47,8 @@ class Coefficients(eqx.Module):
             m1=params.m1, m2=params.m2, unbalance=params.e, c_eq=params.c_eq,
             k_eq=params.k_eq, alpha=params.alpha, k_s=params.k_s, c_s=params.c_s,
             k_h=params.k_h, k_c=params.k_c, chi=params.chi, mu=params.mu, delta0=params.delta0,
-            inv_m1=1 / params.m1, inv_m2=1 / params.m2,
+            inv_m1=1 / params.m1, inv_m2=1 / params.m2, R1=params.R1,
+            slip_width=params.slip_width, friction=params.friction,
         )  # fmt: skip
 
 
@@ -66,7 +71,10 @@ def contact_law(coeffs: Coefficients, contact: AbstractContact | ContactLaw):
 
 
 def rub_forces(
-    y: Float[Array, "8"], coeffs: Coefficients, contact: AbstractContact | ContactLaw
+    y: Float[Array, "8"],
+    coeffs: Coefficients,
+    contact: AbstractContact | ContactLaw,
+    omega: ArrayLike | None = None,
 ) -> tuple[Float[Array, ""], Float[Array, ""], Float[Array, ""]]:
     """(F_N, F_z, F_y) (N): normal force and its components on the disc, Eq. (20)–(25).
 
@@ -76,15 +84,22 @@ def rub_forces(
     - `coeffs`: the constants of Eq. (26), `Coefficients.from_params(params)`.
     - `contact`: the contact law, an `ExactContact` or `SmoothContact` (or a `ContactLaw`
       already built from one).
+    - `omega`: the spin speed (rad/s); needed by `friction="slip"` only.
 
-    **Returns:** three scalars (N), with Coulomb friction F_T = μ F_N (Eq. 24). The casing
+    **Returns:** three scalars (N), with Coulomb friction F_T = μ F_N (Eq. 24): against the
+    spin (`friction="paper"`) or against the slip speed (`"slip"`, SPEC §5). The casing
     receives (−F_z, −F_y).
     """
     dz, dy = y[0] - y[2], y[1] - y[3]
-    p = relative_distance(dz, dy) - coeffs.delta0
-    normal = contact_law(coeffs, contact)(p)
-    f_z, f_y = coulomb_force_components(dz, dy, normal, coeffs.mu)
-    return normal, f_z, f_y
+    law = contact_law(coeffs, contact)
+    normal = law(relative_distance(dz, dy) - coeffs.delta0)
+    if coeffs.friction == "paper":
+        return normal, *coulomb_force_components(dz, dy, normal, coeffs.mu)
+    if omega is None:
+        raise ValueError("rub_forces needs omega (rad/s) for friction='slip'")
+    v_s = slip_speed(dz, dy, y[4] - y[6], y[5] - y[7], coeffs.R1, omega)
+    sign = slip_sign(v_s, coeffs.slip_width, smooth=law.widths is not None)
+    return normal, *coulomb_force_components(dz, dy, normal, coeffs.mu, sign)
 
 
 def field_components(
@@ -101,7 +116,7 @@ def field_components(
     `ContactLaw` built once outside the loop.
     """
     z1, y1, z2, y2, vz1, vy1, vz2, vy2 = y
-    _, f_z, f_y = rub_forces(y, coeffs, contact)
+    _, f_z, f_y = rub_forces(y, coeffs, contact, omega)
     cos_wt, sin_wt = forcing
     unbalance = coeffs.m1 * coeffs.unbalance * omega**2
     shaft = coeffs.k_eq + coeffs.alpha * (z1 * z1 + y1 * y1)

@@ -17,6 +17,8 @@ from ._contact import low_rub_coefficient as low_rub_coefficient
 from ._contact import normal_force as normal_force
 from ._contact import rub_coefficient as rub_coefficient
 from ._contact import stage_thresholds as stage_thresholds
+from ._friction import slip_sign as slip_sign
+from ._friction import slip_speed as slip_speed
 from ._shaft import beam_column_stiffness as beam_column_stiffness
 from ._shaft import buckling_load as buckling_load
 from ._shaft import cubic_stiffness as cubic_stiffness
@@ -34,5 +36,6 @@ __all__ = [
     "hertz_stiffness",
     "linear_stiffness", "low_rub_coefficient", "normal_force", "penetration",
     "restoring_force", "rub_coefficient", "rub_forces", "sine_mode_cubic_stiffness",
+    "slip_sign", "slip_speed",
     "stage_thresholds", "vector_field",
 ]  # fmt: skip

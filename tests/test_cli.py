@@ -21,8 +21,8 @@ def test_simulate_json_has_the_documented_keys(capsys):
     out = run_json(capsys, ["simulate", "--omega", "150", "--json", *FAST])
     assert set(out) == {
         "omega", "beta", "contact_fraction", "max_penetration_m", "max_normal_force_N",
-        "n_contact_changes", "poincare_y1", "status", "rub_form", "period", "motion",
-        "lyapunov", "lyapunov_scheme",
+        "max_deflection_m", "valid", "violations", "n_contact_changes", "poincare_y1",
+        "status", "rub_form", "period", "motion", "lyapunov", "lyapunov_scheme",
     }  # fmt: skip
     assert out["status"] == "success" and len(out["poincare_y1"]) == 2
 

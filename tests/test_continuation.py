@@ -348,6 +348,8 @@ def test_two_parameter_grazing_curve_follows_the_analytic_first_touch(branch):
         omega_g = analytic_grazing_speed(loaded)
         assert abs(omega - omega_g) < smoothing_explains(omega_g, loaded)
     assert np.all(np.diff(inside.omega.values) < 0)  # axial load lowers the first touch
+    # A first touch is inside every limit: 2.5 mm of deflection, 314–505 MPa of stress.
+    assert bool(curve.valid.all()) and int(curve.violations.max()) == 0
 
 
 @pytest.mark.parametrize("omega", [120.0, 430.0])  # no contact; a stable full annular rub

@@ -39,9 +39,12 @@ def _response_at(params, omega, seed):
     return float(_periodic_jit(params, jnp.asarray(omega, dtype=float), seed, opts)[0])
 
 
-@pytest.mark.parametrize(("beta", "omega"), PERIODIC_RUBS)
-def test_periodic_sensitivity_matches_central_differences(orbit_seed, beta, omega):
-    params = rj.RotorParams(beta=beta)
+@pytest.mark.parametrize(
+    ("beta", "omega", "friction"),
+    [(beta, omega, "paper") for beta, omega in PERIODIC_RUBS] + [(0.0, 500.0, "slip")],
+)
+def test_periodic_sensitivity_matches_central_differences(orbit_seed, beta, omega, friction):
+    params = rj.RotorParams(beta=beta, friction=friction)
     sens = rj.sensitivity(params, omega, response=RESPONSE, wrt=WRT, method="periodic",
                           y0=orbit_seed, **SETTINGS)  # fmt: skip
     assert bool(sens.converged) and float(sens.max_multiplier) < 1

@@ -37,6 +37,7 @@ FILES = {
     + [f"sensitivity_max_normal_force_{a}.nc" for a in ("E_coating", "k_s")],
     "ks_design": ["ks_design.png", "ks_design.json"],
     "basins": ["basins_omega.png", "basins_k_s.png", "basins_image.png", "basins.json"],
+    "friction": ["friction.png", "friction.json"],
 }
 
 
@@ -125,6 +126,16 @@ def test_studies_run_from_the_command_line(tmp_path):
     assert json.loads(out.stdout)["fig8"]["k_eq_decreasing"]
     assert (tmp_path / "fig08.png").stat().st_size > 0
     assert json.loads((tmp_path / "summary_quick.json").read_text()) == json.loads(out.stdout)
+
+
+@pytest.mark.parametrize("beta", ["0", "0.5"])
+def test_friction_laws_agree_where_the_slip_never_nears_reversal(quick_run, beta):
+    # Table 1's disc (R1 = 0.3 m): the slip stays near R1 ω, so the slip law is the
+    # paper's up to (w/v_s)²/2 ≈ 1e-8 of the friction force.
+    fig9 = quick_run[1]["friction"][f"fig09/beta={beta}"]
+    assert min(fig9["min_slip_ratio"].values()) > 0.5
+    assert fig9["same_motion_share"] == fig9["same_rub_form_share"] == 1.0
+    assert fig9["max_strobe_difference_m"] < 1e-6
 
 
 def test_fig8_trends(quick_run):

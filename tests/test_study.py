@@ -98,6 +98,14 @@ def test_digest_ignores_comments_and_follows_settings():
     assert commented.digest == load_grid_study(TINY).digest != changed.digest
 
 
+def test_friction_is_a_study_setting():
+    slip = GridStudy.from_toml(variant(BASE, "k_s = 2e7", 'k_s = 2e7\nfriction = "slip"'))
+    paper = GridStudy.from_toml(BASE)
+    assert (slip.params.friction, paper.params.friction) == ("slip", "paper")
+    assert slip.settings()["params"]["friction"] == "slip"
+    assert slip.digest != paper.digest
+
+
 @pytest.mark.parametrize("path", sorted((ROOT / "studies" / "grids").glob("*.toml")))
 def test_shipped_studies_are_valid(path):
     study = load_grid_study(path)
@@ -146,6 +154,11 @@ BAD_INPUT = {
     "bad solver value": (("n_record = 4", 'n_record = "4"'), "solver.n_record = '4'"),
     "invalid solver setting": (("[solver]", '[solver]\ncontact = "exat"'), "contact = 'exat'"),
     "invalid TOML": (("[params]", "[params"), "invalid TOML"),
+    "unknown friction law": (
+        ("k_s = 2e7", 'k_s = 2e7\nfriction = "viscous"'),
+        "RotorParams.friction = 'viscous' is not allowed: must be 'paper' or 'slip'",
+    ),
+    "friction not a string": (("k_s = 2e7", "k_s = 2e7\nfriction = 1"), "params.friction = 1"),
 }
 
 
@@ -290,3 +303,19 @@ def test_processes_sharing_a_store_give_the_uninterrupted_result(tiny_two_device
     assert [s["chunks_computed"] for s in summaries] == [3, 3]  # chunks 0, 2, 4 and 1, 3, 5
     assert sorted(p.name for p in tmp_path.iterdir()) == ["shared.zarr"]  # no leftovers
     xr.testing.assert_identical(load_flat(store), load_flat(reference))
+
+
+def test_store_flags_each_point_like_its_own_solve(tiny_run):
+    # The store's mask, made on the host per chunk with the swept β of each point, against
+    # a solve of the same point by `rotorjax.simulate` (its own host check).
+    store, _ = tiny_run
+    ds = open_grid(store)
+    study = load_grid_study(TINY)
+    assert ds.violations.dtype == np.int64 and bool(ds.computed.all())
+    np.testing.assert_array_equal(ds.valid.values, ds.violations.values == 0)
+    point = dict(omega=2, beta=1, ic=1)
+    sol = rj.simulate(study.params.replace(beta=float(ds.beta[1])), float(ds.omega[2]),
+                      y0=study.initial_states[1], **study.solver)  # fmt: skip
+    assert int(ds.violations.isel(point)) == int(sol.violations)
+    assert float(ds.max_deflection.isel(point)) == pytest.approx(float(sol.max_deflection))
+    assert ds.attrs["limit_yield_strength"] == float(rj.Limits().yield_strength)

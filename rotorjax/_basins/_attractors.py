@@ -12,6 +12,8 @@ from jaxtyping import ArrayLike, Float
 from .._batching import can_shard, map_in_chunks, point_function
 from .._bifurcation import solver_attrs
 from .._classify import MOTIONS, N_LYAPUNOV, RUB_FORMS, classify
+from .._friction import slip_speed
+from .._limits import flag_variables, limit_attrs, violations
 from .._params import RotorParams
 from .._simulate import check_rk4_stability, run_simulation
 from .._solution import STATUS_NAMES, SUCCESS
@@ -23,6 +25,7 @@ from ._features import FORWARD, WHIRLS, attractor_name, is_settled, trajectory_f
 UNSETTLED, FAILED = -1, -2
 
 _D = SOLVER_DEFAULTS
+_SLIP_RATIO = {"units": "1", "long_name": "mean slip speed over R1 omega (0: rolling)"}
 
 
 class _Settings(eqx.Module):
@@ -40,9 +43,14 @@ def basin_point_features(params, omega, y0, settings: _Settings) -> dict:
                        n_lyapunov=settings.n_lyapunov)  # fmt: skip
     period = jnp.where(classes.period > 0, classes.period, classes.settling_period)
     motion = classes.motion if settings.lyapunov else jnp.where(period > 0, period - 1, -1)
+    y = sol.ys
+    v_s = slip_speed(y[:, 0] - y[:, 2], y[:, 1] - y[:, 3], y[:, 4] - y[:, 6], y[:, 5] - y[:, 7],
+                     params.R1, omega)  # fmt: skip
     return dict(
         trajectory_features(sol, params.delta0, cfg.samples_per_rev),
+        slip_ratio=jnp.mean(v_s) / (params.R1 * omega),
         poincare=sol.poincare, status=sol.status, max_penetration=sol.max_penetration,
+        max_deflection=sol.max_deflection, contact_fraction=sol.contact_fraction,
         strict_period=classes.period, period=period, motion=motion, rub_form=classes.rub_form,
         y_final=sol.y_final,
     )  # fmt: skip
@@ -122,14 +130,22 @@ def basins(
     - Along `start`: `label` (the `attractor` coordinate it reached), `initial_state`
       (start × state), `settled`, `status` (`STATUS_NAMES`), its features `start_motion`,
       `start_period`, `start_rub_form`, `start_whirl`, `start_whirl_frequency_ratio`,
-      `start_mean_radius` (m), `start_max_penetration` (m) and `start_poincare` (start ×
-      revolution × state: the stroboscopic points of the recorded window).
+      `start_mean_radius` (m), `start_max_penetration` (m), `start_max_deflection` (m,
+      the disc's largest √(z1² + y1²)), `start_contact_fraction`, `start_slip_ratio` (the
+      mean slip speed over R1 ω, `rotorjax.equations.slip_speed`: 0 when the disc rolls on
+      the casing, 1 for a still casing), `start_poincare` (start ×
+      revolution × state: the stroboscopic points of the recorded window), and the
+      validity flags `start_violations` (an int mask, bit i: `LIMIT_NAMES[i]`, checked on
+      the host against `params.limits`) and `start_valid`.
     - Along `attractor` (coordinate: the label): `name` (`attractor_name`), `count`,
       `fraction`, `fraction_stderr` = √(f(1−f)/n), the features `motion`, `period`,
-      `rub_form`, `whirl`, `whirl_frequency_ratio`, `mean_radius` and `max_penetration`
-      (the members' means for the last three), `representative` (its first start) and
-      `poincare` (attractor × revolution × state, that start's points).
-    - Attributes: `omega`, the solver settings, `lyapunov`, `n_lyapunov` and the tolerances.
+      `rub_form`, `whirl`, `whirl_frequency_ratio`, `mean_radius`, `max_penetration`,
+      `max_deflection` and `slip_ratio` (the members' means for the last five; the slip
+      ratio tells dry whirl from dry whip), `representative` (its
+      first start), `poincare` (attractor × revolution × state, that start's points),
+      `violations` (every limit any member passed: the members' masks or-ed) and `valid`.
+    - Attributes: `omega`, the solver settings, `lyapunov`, `n_lyapunov`, the tolerances
+      and the limits (`limit_*`).
 
     Every start runs the same solve and `classify` (period: the stroboscopic or settling
     period; motion, rub form), then the disc's dominant whirl frequency and mean radius
@@ -163,7 +179,18 @@ def basins(
     shared = (params, jax.device_put(omega_np), settings)
     out = map_in_chunks(point_function(_basin_point), shared, states, chunk_size=chunk_size,
                         shard=can_shard(cfg))  # fmt: skip
-    return _dataset(out, states, float(omega_np), cfg, settings, frequency_atol, radius_rtol)
+    out["violations"] = start_violations(out, params)
+    ds = _dataset(out, states, float(omega_np), cfg, settings, frequency_atol, radius_rtol)
+    ds.attrs.update(limit_attrs(params))
+    return ds
+
+
+def start_violations(out, params, at=None) -> np.ndarray:
+    """The `violations` mask of each start (host NumPy, after the compute) from its
+    `max_deflection`, `max_penetration` and `contact_fraction` in `out`, against
+    `params.limits`; `at`: values of a swept field (`rotorjax._limits.violations`)."""
+    return violations(out["max_deflection"], out["max_penetration"], out["contact_fraction"],
+                      params, at=at)  # fmt: skip
 
 
 def group_starts(
@@ -254,6 +281,8 @@ def _dataset(out, states, omega, cfg, settings, frequency_atol, radius_rtol) -> 
         return np.array([np.mean(values[m]) if c >= 0 else np.nan
                          for c, m in zip(present, members, strict=True)])  # fmt: skip
 
+    start_mask = np.asarray(out["violations"], dtype=np.int64)
+    mask = np.array([np.bitwise_or.reduce(start_mask[m]) for m in members], dtype=np.int64)
     motion, period = pick(out["motion"], -1), pick(out["period"], -1)
     rub, whirl_a, ratio = (
         pick(out["rub_form"], -1),
@@ -261,8 +290,10 @@ def _dataset(out, states, omega, cfg, settings, frequency_atol, radius_rtol) -> 
         mean(out["whirl_frequency_ratio"]),
     )
     special = {UNSETTLED: "unsettled", FAILED: "failed"}
+    slip = mean(out["slip_ratio"])
     names = [special.get(c) or attractor_name(int(motion[i]), int(period[i]), int(rub[i]),
-             int(whirl_a[i]), float(ratio[i]), frequency_atol=frequency_atol)
+             int(whirl_a[i]), float(ratio[i]), frequency_atol=frequency_atol,
+             slip_ratio=float(slip[i]))
              for i, c in enumerate(present)]  # fmt: skip
 
     def flags(table):
@@ -281,6 +312,10 @@ def _dataset(out, states, omega, cfg, settings, frequency_atol, radius_rtol) -> 
         "start_whirl_frequency_ratio": (s, out["whirl_frequency_ratio"], {"units": "omega"}),
         "start_mean_radius": (s, out["mean_radius"], {"units": "m"}),
         "start_max_penetration": (s, out["max_penetration"], {"units": "m"}),
+        "start_max_deflection": (s, out["max_deflection"], {"units": "m"}),
+        "start_contact_fraction": (s, out["contact_fraction"], {"units": "1"}),
+        "start_slip_ratio": (s, out["slip_ratio"], _SLIP_RATIO),
+        **{f"start_{k}": v for k, v in flag_variables(s, start_mask).items()},
         "start_poincare": (
             (*s, "revolution", "state"),
             out["poincare"],
@@ -297,6 +332,9 @@ def _dataset(out, states, omega, cfg, settings, frequency_atol, radius_rtol) -> 
         "whirl_frequency_ratio": (a, ratio, {"units": "omega"}),
         "mean_radius": (a, mean(out["mean_radius"]), {"units": "m"}),
         "max_penetration": (a, mean(out["max_penetration"]), {"units": "m"}),
+        "max_deflection": (a, mean(out["max_deflection"]), {"units": "m"}),
+        "slip_ratio": (a, slip, _SLIP_RATIO),
+        **flag_variables(a, mask),
         "representative": (a, first, {"long_name": "the start whose poincare is shown"}),
         "poincare": (
             (*a, "revolution", "state"),

@@ -140,17 +140,20 @@ def attractor_name(
     whirl_frequency_ratio: float,
     *,
     frequency_atol: float = 0.02,
+    slip_ratio: float = float("nan"),
+    rolling_atol: float = 0.1,
 ) -> str:
     """The name a rotor engineer gives an attractor with these features; rules in order:
 
     1. `"no_rub"`: no contact in the window (`rub_form` is no rub).
     2. `"synchronous_partial_rub"` / `"synchronous_full_annular_rub"`: synchronous, i.e.
        period-1 with |whirl frequency ratio − 1| <= `frequency_atol`, by the rub form.
-    3. `"dry_whip"`: backward whirl, full annular rub, not synchronous, and
-       ||ratio| − 1| > `frequency_atol`. Dry *whirl* (rolling without slip, whirl frequency
-       ≈ −(R1/δ0) ω) cannot occur in this model: Eq. (24)'s friction is always sliding,
-       μ F_N, with no slip velocity or stick state, so every backward non-synchronous full
-       annular rub is a whip, its frequency set by the coupled system.
+    3. `"dry_whirl"` / `"dry_whip"`: backward whirl, full annular rub, not synchronous
+       (||ratio| − 1| > `frequency_atol`): a dry *whirl* when the disc rolls on the casing,
+       |mean slip ratio v_s/(R1 ω)| <= `rolling_atol` (the whirl frequency is then about
+       −(R1/δ) ω), else a dry *whip*, sliding, its frequency set by the coupled system.
+       Under `friction="paper"` the friction ignores the slip, so rolling is a coincidence
+       of the kinematics; under `"slip"` it is where the friction holds the motion.
     4. `"period_n"` (e.g. `"period_2"`): any other period-n motion (n >= 1).
     5. `"quasi_periodic"`, `"chaotic"`: by the motion code (`rotorjax.MOTIONS`); `"aperiodic"`
        when no motion type is known (the Lyapunov exponent was not computed).
@@ -163,6 +166,8 @@ def attractor_name(
     - `whirl`: code into `WHIRLS` (0 backward, 1 forward).
     - `whirl_frequency_ratio`: the dominant whirl frequency (multiples of ω, signed).
     - `frequency_atol`: what counts as ≈ 1 (multiples of ω), >= 0.
+    - `slip_ratio`: the mean of v_s/(R1 ω) over the attractor (`rotorjax.equations.
+      slip_speed`; NaN: unknown, never rolling); `rolling_atol`: what counts as rolling.
     """
     if rub_form == _NO_RUB:
         return "no_rub"
@@ -171,7 +176,7 @@ def attractor_name(
         return "synchronous_full_annular_rub" if rub_form == _FULL else "synchronous_partial_rub"
     near_unit = abs(abs(whirl_frequency_ratio) - 1) <= frequency_atol
     if whirl == BACKWARD and rub_form == _FULL and not near_unit:
-        return "dry_whip"
+        return "dry_whirl" if abs(slip_ratio) <= rolling_atol else "dry_whip"
     if period >= 1:
         return f"period_{int(period)}"
     if motion == QUASI_PERIODIC:

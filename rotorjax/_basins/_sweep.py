@@ -14,6 +14,7 @@ from jaxtyping import ArrayLike, Float
 from .._batching import can_shard, map_in_chunks, point_function
 from .._bifurcation import solver_attrs
 from .._grid import SPECIAL_AXES, check_axes
+from .._limits import limit_attrs
 from .._params import NUMERIC_FIELDS, RotorParams, with_field
 from .._solver import solver_config
 from .._variables import AXIS_UNITS
@@ -26,6 +27,7 @@ from ._attractors import (
     _Settings,
     basin_point_features,
     basins,
+    start_violations,
 )
 from ._attractors import _dataset as _basins_dataset
 
@@ -38,7 +40,7 @@ _BASINS_DEFAULTS = {
 #: The discrete features that must be equal for two attractors to match.
 DISCRETE = ("motion", "period", "rub_form", "whirl")
 #: The continuous features of an attractor, NaN where it is absent.
-CONTINUOUS = ("whirl_frequency_ratio", "mean_radius", "max_penetration")
+CONTINUOUS = ("whirl_frequency_ratio", "mean_radius", "max_penetration", "max_deflection")
 DIRECTIONS = ("up", "down")
 #: The `hysteresis_labels` label of a settled state that matches no attractor.
 UNMATCHED = -3
@@ -184,8 +186,10 @@ def basin_fractions(
 
     - (param, attractor): `fraction`, `fraction_stderr`, `count` (0 where absent), `name`
       ("" where absent), `motion`, `period`, `rub_form`, `whirl` (−1 where absent),
-      `whirl_frequency_ratio`, `mean_radius` (m), `max_penetration` (m) (NaN where absent)
-      and `poincare` (param × attractor × revolution × state, NaN where absent);
+      `whirl_frequency_ratio`, `mean_radius` (m), `max_penetration` (m),
+      `max_deflection` (m) (NaN where absent), `poincare` (param × attractor × revolution
+      × state, NaN where absent), and the validity flags `violations` (the members' masks
+      or-ed, as `basins`; 0 where absent) and `valid`;
     - (param,): `unsettled_fraction`, `failed_fraction` and their `_stderr`; with
       `fraction`, they sum to 1 at every value;
     - (param, start): `label` (the global id, −1 unsettled, −2 failed), `settled`, `status`;
@@ -212,6 +216,7 @@ def basin_fractions(
     point = point_function(_sweep_point, param=param)
     out = map_in_chunks(point, shared, batched, chunk_size=chunk_size, shard=can_shard(cfg))
     out = {k: v.reshape(n_values, n_starts, *v.shape[1:]) for k, v in out.items()}
+    out["violations"] = start_violations(out, params, at={param: values_np[:, None]})
     per_value = [
         _basins_dataset({k: v[i] for k, v in out.items()}, states,
                         float(values_np[i] if fixed is None else fixed), cfg, settings, fa, rr)
@@ -222,7 +227,7 @@ def basin_fractions(
     ds.attrs.update(
         param=param, omega=float("nan") if fixed is None else fixed, **solver_attrs(cfg),
         lyapunov=str(settings.lyapunov), n_lyapunov=settings.n_lyapunov, frequency_atol=fa,
-        radius_rtol=rr, match_tolerance=match_tolerance,
+        radius_rtol=rr, match_tolerance=match_tolerance, **limit_attrs(params),
     )  # fmt: skip
     return ds
 
@@ -235,7 +240,8 @@ def _fractions_dataset(per_value, mapping, param, values, states) -> xr.Dataset:
     arrays = {"fraction": np.zeros(vg), "fraction_stderr": np.zeros(vg),
               "count": np.zeros(vg, dtype=int), "name": np.full(vg, "", dtype=object),
               **{f: np.full(vg, -1, dtype=int) for f in DISCRETE},
-              **{f: np.full(vg, np.nan) for f in CONTINUOUS},
+              **{f: np.full(vg, np.nan) for f in (*CONTINUOUS, "slip_ratio")},
+              "violations": np.zeros(vg, dtype=np.int64), "valid": np.ones(vg, dtype=bool),
               "poincare": np.full((*vg, n_rev, len(STATE_NAMES)), np.nan)}  # fmt: skip
     labels = np.zeros((n_values, n_starts), dtype=int)
     special = {UNSETTLED: np.zeros(n_values), FAILED: np.zeros(n_values)}
@@ -331,9 +337,10 @@ def hysteresis(
     "down"), `param` the values in increasing order: `name` (the `basins` name of the one
     start at that value: an attractor name, `"unsettled"` or `"failed"`), `settled`,
     `status`, the features `motion`, `period`, `rub_form`, `whirl`,
-    `whirl_frequency_ratio`, `mean_radius` (m), `max_penetration` (m), `poincare`
-    (direction × param × revolution × state), `y_start` and `y_final` (direction × param ×
-    state: the state at t = 0 and at the window's end, m, m/s). Both sweeps are one
+    `whirl_frequency_ratio`, `mean_radius` (m), `max_penetration` (m), `max_deflection`
+    (m), the validity flags `violations` and `valid`, `poincare` (direction × param ×
+    revolution × state), `y_start` and `y_final` (direction × param × state: the state at
+    t = 0 and at the window's end, m, m/s). Both sweeps are one
     compiled program (a `lax.scan`, vmapped over the two directions).
     """
     if "chunk_size" in settings:
@@ -349,6 +356,7 @@ def hysteresis(
     out = _sweeps(params, param, fixed_omega, runs, jax.device_put(y0_np), s)
     out = {k: np.asarray(v) for k, v in out.items()}
     out = {k: np.stack([v[0], v[1][::-1]]) for k, v in out.items()}  # down: ascending too
+    out["violations"] = start_violations(out, params, at={param: ascending[None, :]})
     rows = [[_basins_dataset({k: v[d, i][None] for k, v in out.items()}, out["y_start"][d, i][None],
                              float(ascending[i] if fixed is None else fixed), cfg, s, fa, rr)
              for i in range(ascending.size)] for d in range(2)]  # fmt: skip
@@ -366,7 +374,7 @@ def hysteresis(
         "settled": (dims, gather("settled")),
         "status": (dims, gather("status"), first.status.attrs),
     }
-    for key in (*DISCRETE, *CONTINUOUS):
+    for key in (*DISCRETE, *CONTINUOUS, "slip_ratio", "violations", "valid"):
         data[key] = (dims, gather(f"start_{key}"), first[f"start_{key}"].attrs)
     data["poincare"] = ((*dims, "revolution", "state"), out["poincare"], first.poincare.attrs)
     for key in ("y_start", "y_final"):
@@ -375,7 +383,7 @@ def hysteresis(
               param: (param, ascending, {"units": AXIS_UNITS.get(param, "")})}  # fmt: skip
     attributes = {"param": param, "omega": float("nan") if fixed is None else fixed,
                   **solver_attrs(cfg), "lyapunov": str(s.lyapunov), "n_lyapunov": s.n_lyapunov,
-                  "frequency_atol": fa, "radius_rtol": rr}  # fmt: skip
+                  "frequency_atol": fa, "radius_rtol": rr, **limit_attrs(params)}  # fmt: skip
     return xr.Dataset(data, coords=coords, attrs=attributes)
 
 

@@ -6,6 +6,7 @@ import sys
 
 import numpy as np
 
+from .._limits import flag_summary, violation_counts
 from ._options import (
     add_model_options,
     add_solver_options,
@@ -43,8 +44,9 @@ def _cmd_simulate(args):
     sol = simulate(params, args.omega, **settings)
     classes = classify(sol, params, cfg, lyapunov=motion, n_lyapunov=args.n_lyapunov)
     out = {"omega": args.omega, "beta": args.beta}
-    for name in ("contact_fraction", "max_penetration", "max_normal_force"):
+    for name in ("contact_fraction", "max_penetration", "max_normal_force", "max_deflection"):
         out[json_key(name)] = float(getattr(sol, name))
+    out.update(flag_summary(sol.violations))
     out["n_contact_changes"] = int(sol.n_contact_changes)
     out["poincare_y1"] = np.asarray(sol.poincare)[:, 1].tolist()
     out["status"] = sol.status_name
@@ -61,7 +63,16 @@ def _cmd_simulate(args):
     for key, value in out.items():
         if key == "poincare_y1":
             value = f"{len(value)} samples, last {value[-1]:.6e} m"
+        elif key == "violations":
+            value = _violations_text(value)
         print(f"{key:>20s}  {value}")
+
+
+def _violations_text(names):
+    """The human-readable `violations`: the limits passed, or that none was."""
+    if not names:
+        return "none (inside the validity envelope)"
+    return ", ".join(names) + " (outside the validity envelope: see rotorjax.Limits)"
 
 
 def _simulate_plots(sol, params, out_dir):
@@ -111,6 +122,8 @@ def _cmd_bifurcation(args):
         "figure": str(out / f"{stem}.png"),
         "n_points": int(ds.sizes["omega"] * ds.sizes["ic"]),
         "failed": int((ds.status != 0).sum()),
+        **flag_summary(ds.violations.values),
+        "violation_counts": violation_counts(ds.violations.values),
     }
     if "motion" in ds:
         summary["motion_counts"] = class_counts(ds, "motion")
@@ -122,14 +135,19 @@ def _cmd_first_rub(args):
 
     params = params_from(args)
     omegas = np.arange(args.omega_min, args.omega_max + args.step / 2, args.step)
-    speed, _ = first_rub_speed(params, omegas, **solver_kwargs(args))
+    speed, ds = first_rub_speed(params, omegas, **solver_kwargs(args))
     out = {"beta": args.beta, "first_rub_omega": None if np.isnan(speed) else speed}
+    # The flags of the first-rub point, or of every speed tried where none rubs.
+    masks = ds.violations.values if np.isnan(speed) else ds.violations.sel(omega=speed).values
+    out.update(flag_summary(masks))
     if args.json:
         print(json.dumps(out))
-    elif np.isnan(speed):
+        return
+    if np.isnan(speed):
         print(f"no rub between {args.omega_min} and {args.omega_max} rad/s")
     else:
         print(f"first rub at {speed:g} rad/s (beta = {args.beta:g})")
+    print(f"violations: {_violations_text(out['violations'])}")
 
 
 def _cmd_sensitivity(args):

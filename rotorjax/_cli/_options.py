@@ -13,6 +13,8 @@ def params_from(args):
         fields["k_s"] = args.k_s
     if getattr(args, "k_h_convention", None):
         fields["k_h_convention"] = args.k_h_convention
+    if getattr(args, "friction", None):
+        fields["friction"] = args.friction
     params = RotorParams(**fields)
     if args.E_coating is not None:
         params = params.replace(E1=args.E_coating, E2=args.E_coating)
@@ -26,6 +28,11 @@ def add_model_options(p):
     p.add_argument(
         "--k-h-convention", choices=("internal", "external"), default=None,
         help="Hertz radius convention (SPEC §2.1, default internal)",
+    )  # fmt: skip
+    p.add_argument(
+        "--friction", choices=("paper", "slip"), default="paper",
+        help="friction law: paper (Eq. 24, against the spin) or slip (against the slip speed "
+        "at the contact point, SPEC §5) (default: paper)",
     )  # fmt: skip
     p.add_argument("--json", action="store_true", help="print JSON")
 

@@ -3,6 +3,7 @@
 
 import sys
 
+from .._limits import flag_summary
 from ._options import (
     add_model_options,
     check_writable,
@@ -50,7 +51,8 @@ def _cmd_continuation(args):
         ds_max=args.ds_max, max_points=args.max_points,
     )  # fmt: skip
     summary = {"param": args.param, "n_points": int(ds.sizes["point"]),
-               "reached_stop": bool(ds.attrs["reached_stop"]), "special_points": []}  # fmt: skip
+               "reached_stop": bool(ds.attrs["reached_stop"]),
+               **flag_summary(ds.violations.values), "special_points": []}  # fmt: skip
     for k in range(ds.sizes["special_point"]):
         multipliers = ds.special_multipliers.values[k]
         summary["special_points"].append({
@@ -60,6 +62,7 @@ def _cmd_continuation(args):
             "stable_before": bool(ds.stable_before.values[k]),
             "stable_after": bool(ds.stable_after.values[k]),
             "frequency_ratio": finite_or_none(ds.frequency_ratio.values[k]),
+            **flag_summary(ds.special_violations.values[k]),
         })  # fmt: skip
     if args.out is not None:
         import matplotlib
@@ -138,7 +141,8 @@ def _cmd_basins(args):
         check_writable(args.out)
     ds = basins(params, args.omega, starts, n_transient=args.n_transient, n_record=args.n_record,
                 samples_per_rev=args.samples_per_rev, lyapunov=not args.no_lyapunov)  # fmt: skip
-    summary = {"omega": args.omega, "n_starts": int(ds.sizes["start"]), "attractors": []}
+    summary = {"omega": args.omega, "n_starts": int(ds.sizes["start"]),
+               **flag_summary(ds.start_violations.values), "attractors": []}  # fmt: skip
     for k in range(ds.sizes["attractor"]):
         row = ds.isel(attractor=k)
         summary["attractors"].append({
@@ -149,6 +153,9 @@ def _cmd_basins(args):
             "whirl": _flag(ds, "whirl", row.whirl),
             "whirl_frequency_ratio": finite_or_none(float(row.whirl_frequency_ratio)),
             "mean_radius_m": finite_or_none(float(row.mean_radius)),
+            "max_penetration_m": finite_or_none(float(row.max_penetration)),
+            "max_deflection_m": finite_or_none(float(row.max_deflection)),
+            **flag_summary(row.violations.values),
         })  # fmt: skip
     if args.out is not None:
         out, stem = Path(args.out), f"basins_omega{args.omega:g}_beta{args.beta:g}"
@@ -165,8 +172,8 @@ def _flag(ds, variable, code):
 
 
 def _basin_figures(ds, args, out, stem):
-    """The fractions as bars and, for a grid, the image of its starts' labels over (z1, y1):
-    the files written."""
+    """The fractions as bars (grey: outside the validity envelope) and, for a grid, the image
+    of its starts' labels over (z1, y1): the files written."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -175,7 +182,14 @@ def _basin_figures(ds, args, out, stem):
     fig, ax = plt.subplots(figsize=(6, 3.2), constrained_layout=True)
     labels = [f"{name} ({label})" for name, label in zip(ds.name.values, ds.attractor.values,
                                                          strict=True)]  # fmt: skip
-    ax.barh(labels, ds.fraction, xerr=ds.fraction_stderr, color="C0")
+    from .._plots import ENVELOPE_GREY, ENVELOPE_LABEL
+
+    colours = ["C0" if ok else ENVELOPE_GREY for ok in ds.valid.values]
+    ax.barh(labels, ds.fraction, xerr=ds.fraction_stderr, color=colours)
+    if not ds.valid.values.all():
+        from matplotlib.patches import Patch
+
+        ax.legend(handles=[Patch(color=ENVELOPE_GREY, label=ENVELOPE_LABEL)], fontsize="small")
     ax.set(xlabel="fraction of starts", xlim=(0, 1),
            title=f"basins at ω = {args.omega:g} rad/s, β = {args.beta:g}")  # fmt: skip
     files = [out / f"{stem}_fractions.png"]

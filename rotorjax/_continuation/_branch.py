@@ -14,6 +14,7 @@ from jaxtyping import ArrayLike, Float
 from .._analysis import MAP_CONTACTS
 from .._contact import DEFAULT_EPSILON
 from .._grid import check_axes
+from .._limits import flag_variables, limit_attrs, violations
 from .._params import NUMERIC_FIELDS, RotorParams, with_field
 from .._simulate import check_omega, check_state
 from .._variables import AXIS_UNITS
@@ -127,13 +128,18 @@ def continuation(
       Newton (optimistix) iterations and tolerances.
 
     **Returns:** an `xarray.Dataset` along dimension `point`: `param` value, `poincare`
-    (point, state), `mean_radius`, `max_radius`, `max_penetration`, `min_penetration`,
-    `contact_fraction`, `multipliers` (point, multiplier; complex, by decreasing
-    modulus), `stable`; and the located special points along `special_point`:
-    `special_type` (`BRANCH_POINTS`), `special_value`, `special_state`,
-    `special_multipliers`, `frequency_ratio` (Neimark–Sacker: the new frequency as a
-    multiple of ω, modulo 1/period; else NaN), `stable_before`, `stable_after` and
-    `special_after` (the branch point before it).
+    (point, state), `mean_radius`, `max_radius` (the disc's largest deflection),
+    `max_penetration`, `min_penetration`, `contact_fraction`, `multipliers` (point,
+    multiplier; complex, by decreasing modulus), `stable`, the validity flags
+    `violations` (an int mask, bit i: `LIMIT_NAMES[i]`, from `max_radius`,
+    `max_penetration` and `contact_fraction` against `params.limits`, on the host) and
+    `valid`; and the located special points along `special_point`: `special_type`
+    (`BRANCH_POINTS`), `special_value`, `special_state`, `special_multipliers`,
+    `frequency_ratio` (Neimark–Sacker: the new frequency as a multiple of ω, modulo
+    1/period; else NaN), `stable_before`, `stable_after`, `special_after` (the branch
+    point before it), and `special_violations`, `special_valid` (the flags of the
+    features interpolated between the branch points around it). The attributes hold the
+    limits (`limit_*`).
     Folds are passed, not stopped at. Numbers become arrays before the jit boundary: one
     compile serves every value.
     """
@@ -285,6 +291,27 @@ def _last_value(branch, args):
     return float(args.unscale(branch.u[int(branch.n_points) - 1])[1])
 
 
+def _flags(params, param, values, features):
+    """The `violations` masks (host NumPy) of orbits with `features` (`max_radius`, the
+    disc's largest deflection, `max_penetration`, `contact_fraction`) at `values` of
+    `param`."""
+    return violations(features["max_radius"], features["max_penetration"],
+                      features["contact_fraction"], params, at={param: values})  # fmt: skip
+
+
+def _at_special(lam, quantity, values, after):
+    """`quantity` at special points `values`, interpolated linearly in the parameter
+    between the branch points around each (`after` and the next), as `plot_branch` does."""
+    k = np.asarray(after, dtype=int)
+    values = np.asarray(values, dtype=float)
+    if k.size == 0:
+        return np.zeros(0)
+    k1 = np.minimum(k + 1, lam.size - 1)
+    span = np.where(lam[k1] != lam[k], lam[k1] - lam[k], 1.0)
+    share = np.clip((values - lam[k]) / span, 0, 1)
+    return quantity[k] + share * (quantity[k1] - quantity[k])
+
+
 def _to_dataset(param, period, contact, steps_per_rev, args, branch, points) -> xr.Dataset:
     n = int(branch.n_points)
     multipliers = np.asarray(branch_tests(branch)[1])[:n]
@@ -302,6 +329,10 @@ def _to_dataset(param, period, contact, steps_per_rev, args, branch, points) -> 
     for name in ("mean_radius", "max_radius", "max_penetration", "min_penetration"):
         data[name] = ("point", np.asarray(getattr(features, name))[:n], metres)
     data["contact_fraction"] = ("point", np.asarray(features.contact_fraction)[:n], {})
+    lam_values = np.asarray(lams)[:n]
+    flags = {k: np.asarray(getattr(features, k))[:n]
+             for k in ("max_radius", "max_penetration", "contact_fraction")}  # fmt: skip
+    data.update(flag_variables("point", _flags(args.params, param, lam_values, flags)))
     y_scale = np.asarray(args.y_scale)
 
     def along(p):  # branch order: the step, then the distance along its tangent
@@ -323,11 +354,16 @@ def _to_dataset(param, period, contact, steps_per_rev, args, branch, points) -> 
             "special_multipliers": ("special_point", "multiplier")}  # fmt: skip
     for name, values in special.items():
         data[name] = (dims.get(name, "special_point"), np.asarray(values))
+    at_special = {k: _at_special(lam_values, v, special["special_value"], special["special_after"])
+                  for k, v in flags.items()}  # fmt: skip
+    mask = _flags(args.params, param, np.asarray(special["special_value"]), at_special)
+    data.update({f"special_{k}": v for k, v in flag_variables("special_point", mask).items()})
     data["special_value"] += ({"units": unit},)
     coords = {param: ("point", np.asarray(lams)[:n], {"units": unit}), "state": list(STATE_NAMES)}
     attrs = {"param": param, "period": period, "contact": contact,
              "reached_stop": int(bool(branch.reached_stop)), "start": float(args.start),
              "stop": float(args.stop), "epsilon_m": float(args.epsilon),
              "omega_rad_s": float(args.omega), "steps_per_rev": steps_per_rev,
-             "y_scale": np.asarray(args.y_scale).tolist()}  # fmt: skip
+             "y_scale": np.asarray(args.y_scale).tolist(),
+             **limit_attrs(args.params)}  # fmt: skip
     return xr.Dataset(data, coords=coords, attrs=attrs)

@@ -12,6 +12,7 @@ import optimistix as optx
 import xarray as xr
 from jaxtyping import Array, Float
 
+from .._limits import flag_variables, violations
 from .._params import NUMERIC_FIELDS, RotorParams, with_field
 from .._variables import AXIS_UNITS
 from .._vector_field import STATE_NAMES
@@ -149,8 +150,9 @@ def continue_special_point(
     **Returns:** an `xarray.Dataset` along `point`: `param`, the branch's parameter at the
     point (e.g. the grazing or Neimark–Sacker speed), the point's state (`special_state`,
     point × state) and its multipliers (`special_multipliers`, point × multiplier, by
-    decreasing modulus; NaN for grazing and contact loss, whose test needs none). Folds of
-    the curve are passed; attribute `reached_stop` says whether it left the range.
+    decreasing modulus; NaN for grazing and contact loss, whose test needs none), and the
+    orbit's validity flags `violations` and `valid` (`rotorjax.Limits`). Folds of the curve
+    are passed; attribute `reached_stop` says whether it left the range.
     """
     kind = str(branch.special_type.values[index])
     if kind not in _TESTS:
@@ -180,10 +182,16 @@ def continue_special_point(
     states, values = jax.vmap(map_args.unscale)(jnp.asarray(rows[:, :-1]))
     second = float(start) + rows[:, -1] * (float(stop) - float(start))
     multipliers = np.asarray(curve.aux[1])[:n]
+    features = {k: np.asarray(getattr(curve.aux[0], k))[:n]
+                for k in ("max_radius", "max_penetration", "contact_fraction")}  # fmt: skip
+    mask = violations(features["max_radius"], features["max_penetration"],
+                      features["contact_fraction"], params,
+                      at={first: np.asarray(values), param: second})  # fmt: skip
     return xr.Dataset(
         {first: ("point", np.asarray(values), {"units": AXIS_UNITS.get(first, "")}),
          "special_state": (("point", "state"), np.asarray(states)),
-         "special_multipliers": (("point", "multiplier"), multipliers)},
+         "special_multipliers": (("point", "multiplier"), multipliers),
+         **flag_variables("point", mask)},
         coords={param: ("point", second, {"units": AXIS_UNITS.get(param, "")}),
                 "state": list(STATE_NAMES)},
         attrs={"kind": kind, "branch_param": first, "param": param,

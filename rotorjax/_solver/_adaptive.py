@@ -75,7 +75,7 @@ def _record(ts, ys, y_final, stats, coeffs):
 
 def _saved_point_stats(t_all, y_all, ys_window, coeffs, result):
     """Statistics from saved points: the first onset (linear in p between saved points)
-    over `t_all`, `y_all`; max p and changes over the window `ys_window`."""
+    over `t_all`, `y_all`; max p, max z1² + y1² and changes over the window `ys_window`."""
     p = jax.vmap(penetration, (0, None))(ys_window, coeffs.delta0)
     p_all = jax.vmap(penetration, (0, None))(y_all, coeffs.delta0)
     onset = (p_all[:-1] <= 0) & (p_all[1:] > 0)
@@ -88,6 +88,8 @@ def _saved_point_stats(t_all, y_all, ys_window, coeffs, result):
     return Stats(
         max_p=jnp.max(p),
         contact_time=jnp.asarray(0.0),
+        free_time=jnp.asarray(0.0),  # untimed: `Record` keeps the saved points' share
+        max_r2=jnp.max(ys_window[:, 0] ** 2 + ys_window[:, 1] ** 2),
         changes=jnp.sum(in_contact[1:] != in_contact[:-1]),
         in_contact=in_contact[-1],
         first_contact=first,

@@ -36,6 +36,8 @@ class Stats(eqx.Module):
 
     max_p: Array  # largest penetration in the recorded window, m
     contact_time: Array  # time in contact in the recorded window, s
+    free_time: Array  # time out of contact in the recorded window, s
+    max_r2: Array  # largest z1² + y1² in the recorded window, m² (max_deflection²)
     changes: Array  # contact onsets plus losses in the recorded window
     in_contact: Array
     first_contact: Array  # first onset from t = 0, s (inf: none)
@@ -48,6 +50,8 @@ class Stats(eqx.Module):
         return cls(
             max_p=batched_like(-jnp.inf, p0),
             contact_time=batched_like(0.0, p0),
+            free_time=batched_like(0.0, p0),
+            max_r2=batched_like(0.0, p0),
             changes=batched_like(0, p0),
             in_contact=p0 > 0,
             first_contact=jnp.where(p0 > 0, 0.0, jnp.inf),
@@ -58,16 +62,27 @@ class Stats(eqx.Module):
     def reset_window(self):
         like = self.first_contact
         return eqx.tree_at(
-            lambda s: (s.max_p, s.contact_time, s.changes),
+            lambda s: (s.max_p, s.contact_time, s.free_time, s.max_r2, s.changes),
             self,
-            (batched_like(-jnp.inf, like), batched_like(0.0, like), batched_like(0, like)),
-        )
+            (batched_like(-jnp.inf, like), batched_like(0.0, like), batched_like(0.0, like),
+             batched_like(0.0, like), batched_like(0, like)),
+        )  # fmt: skip
 
-    def after_step(self, p_prev, p_new, t_prev, t_new, record, t_located=None):
-        """The statistics after a step from p_prev at t_prev to p_new at t_new.
+    @property
+    def contact_fraction(self) -> Array:
+        """The share of the window in contact, contact_time / (contact_time + free_time):
+        both are sums of non-negative durations, so rounding cannot take it outside [0, 1]
+        (fl(c + f) >= c for f >= 0, and a correctly rounded quotient <= 1 stays <= 1)."""
+        total = self.contact_time + self.free_time
+        return self.contact_time / jnp.where(total > 0, total, 1.0)
+
+    def after_step(self, p_prev, p_new, t_prev, t_new, record, t_located=None, *, r2_new):
+        """The statistics after a step from p_prev at t_prev to p_new at t_new, where the
+        disc ends at z1² + y1² = `r2_new` (m²).
 
         An onset's time is interpolated linearly in p over the step, unless the step
-        located it (`t_located`, inf where it did not)."""
+        located it (`t_located`, inf where it did not). The window's largest deflection is
+        taken over the step ends."""
         onset = (p_prev <= 0) & (p_new > 0)
         t_cross = t_prev + (t_new - t_prev) * (-p_prev) / jnp.where(onset, p_new - p_prev, 1.0)
         if t_located is not None:
@@ -79,6 +94,8 @@ class Stats(eqx.Module):
         return Stats(
             max_p=jnp.maximum(self.max_p, p_new) if record else self.max_p,
             contact_time=self.contact_time + jnp.where(new_in, t_new - t_prev, 0.0) * record,
+            free_time=self.free_time + jnp.where(new_in, 0.0, t_new - t_prev) * record,
+            max_r2=jnp.maximum(self.max_r2, r2_new) if record else self.max_r2,
             changes=self.changes + changed.astype(int) * record,
             in_contact=new_in,
             first_contact=first,
@@ -98,13 +115,27 @@ class Transient(eqx.Module):
 
 class Record(eqx.Module):
     """The recorded window: sample times and states, the final state, the statistics and
-    the share of the window in contact."""
+    the share of the window in contact.
+
+    A scheme gives the share as contact_time / (n_record T) (or, on the adaptive path, as
+    the share of the saved points in contact). Where the window is in contact throughout,
+    rounding can take that ratio past 1 (1 + 6e-12 was seen at 1e9 rad/s); there, where the
+    statistics timed the window (contact_time + free_time > 0), `contact_fraction` is
+    `Stats.contact_fraction` instead, which rounding cannot take outside [0, 1]. Every
+    share inside [0, 1] is kept to the bit.
+    """
 
     ts: Float[Array, " n_samples"]
     ys: Float[Array, "n_samples 8"]
     y_final: Float[Array, "8"]
     stats: Stats
     contact_fraction: Float[Array, ""]
+
+    def __init__(self, ts, ys, y_final, stats, contact_fraction):
+        self.ts, self.ys, self.y_final, self.stats = ts, ys, y_final, stats
+        timed = stats.contact_time + stats.free_time > 0
+        rounded_out = timed & ((contact_fraction > 1) | (contact_fraction < 0))
+        self.contact_fraction = jnp.where(rounded_out, stats.contact_fraction, contact_fraction)
 
 
 def record_times(period, cfg: SolverConfig):

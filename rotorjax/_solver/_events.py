@@ -8,6 +8,7 @@ import optimistix as optx
 from jaxtyping import Array
 
 from .._contact import ExactContact
+from .._friction import slip_speed
 from .._solution import NONFINITE, SUCCESS, TOO_MANY_EVENTS, status_from_diffrax
 from .._vector_field import coefficient_field, penetration
 from ._base import AbstractScheme, Record, Stats, Transient, record_times
@@ -19,6 +20,9 @@ class _EventState(eqx.Module):
     side: Array  # +1 in contact, −1 out of contact
     stats: Stats
     n_iter: Array
+    # friction="slip": +1 outside the rolling band |v_s| < slip_width, −1 inside; set by
+    # `advance` from the state at each sample interval's start, None between intervals.
+    slip_side: Array | None = None
 
 
 class EventExact(AbstractScheme):
@@ -44,13 +48,32 @@ class EventExact(AbstractScheme):
         def field(t, y, args):
             return coefficient_field(t, y, coeffs, omega, contact)
 
+        slip = coeffs.friction == "slip"
+
+        def band_distance(y):
+            """|v_s| − w (m/s): where the exact slip law has its kinks."""
+            v_s = slip_speed(y[0] - y[2], y[1] - y[3], y[4] - y[6], y[5] - y[7], coeffs.R1, omega)
+            return jnp.abs(v_s) - coeffs.slip_width
+
         def side_distance(t, y, args, **kwargs):
-            return args * penetration(y, coeffs.delta0)
+            side = args[0] if slip else args
+            return side * penetration(y, coeffs.delta0)
+
+        def slip_distance(t, y, args, **kwargs):
+            # Only in contact does the slip law act; out of contact it has no event.
+            side, slip_side = args
+            return jnp.where(side > 0, slip_side * band_distance(y), 1.0)
 
         term = diffrax.ODETerm(field)
-        event = diffrax.Event(
-            side_distance, optx.Newton(rtol=cfg.root_tol, atol=cfg.root_tol), direction=False
-        )
+        newton = optx.Newton(rtol=cfg.root_tol, atol=cfg.root_tol)
+        if slip:  # a slip reversal enters and leaves the band: two located kinks
+            event = diffrax.Event((side_distance, slip_distance), newton, direction=False)
+        else:
+            event = diffrax.Event(side_distance, newton, direction=False)
+
+        def band_side(y):
+            return jnp.where(band_distance(y) >= 0, 1.0, -1.0)
+
         controller = diffrax.PIDController(rtol=cfg.rtol, atol=cfg.atol)
 
         def advance(state: _EventState, t_end, record):
@@ -58,13 +81,14 @@ class EventExact(AbstractScheme):
                 return (s.t < t_end) & (s.n_iter < cfg.max_events) & (s.stats.status == SUCCESS)
 
             def body(s):
+                args = (s.side, s.slip_side) if slip else s.side
                 sol = diffrax.diffeqsolve(
-                    term, diffrax.Tsit5(), s.t, t_end, t_end - s.t, s.y, args=s.side,
+                    term, diffrax.Tsit5(), s.t, t_end, t_end - s.t, s.y, args=args,
                     stepsize_controller=controller, event=event,
                     saveat=diffrax.SaveAt(t1=True), max_steps=cfg.max_steps, throw=False,
                 )  # fmt: skip
                 t_new, y_new = sol.ts[-1], sol.ys[-1]
-                hit = sol.event_mask
+                hit, slip_hit = sol.event_mask if slip else (sol.event_mask, None)
                 st = s.stats
                 onset = hit & (s.side < 0)
                 status = jnp.maximum(st.status, status_from_diffrax(sol.result))
@@ -74,6 +98,11 @@ class EventExact(AbstractScheme):
                 stats = Stats(
                     max_p=max_p,
                     contact_time=st.contact_time + jnp.where(s.side > 0, t_new - s.t, 0.0) * record,
+                    free_time=st.free_time + jnp.where(s.side > 0, 0.0, t_new - s.t) * record,
+                    # Only the segment ends (samples and contact changes) are seen here.
+                    max_r2=jnp.maximum(st.max_r2, y_new[0] ** 2 + y_new[1] ** 2)
+                    if record
+                    else st.max_r2,
                     changes=st.changes + hit.astype(int) * record,
                     in_contact=jnp.where(hit, s.side < 0, st.in_contact),
                     first_contact=jnp.where(
@@ -85,11 +114,18 @@ class EventExact(AbstractScheme):
                     n_solves=st.n_solves + 1,
                 )
                 side = jnp.where(hit, -s.side, s.side)
-                return _EventState(t_new, y_new, side, stats, s.n_iter + 1)
+                slip_side = None
+                if slip:  # flipped at a band edge; from the state at an onset
+                    flipped = jnp.where(slip_hit, -s.slip_side, s.slip_side)
+                    slip_side = jnp.where(hit & (side > 0), band_side(y_new), flipped)
+                return _EventState(t_new, y_new, side, stats, s.n_iter + 1, slip_side)
 
-            state = jax.lax.while_loop(
-                cond, body, eqx.tree_at(lambda s: s.n_iter, state, jnp.asarray(0))
-            )
+            start = eqx.tree_at(lambda s: s.n_iter, state, jnp.asarray(0))
+            if slip:
+                start = _EventState(start.t, start.y, start.side, start.stats, start.n_iter,
+                                    band_side(start.y))  # fmt: skip
+            state = jax.lax.while_loop(cond, body, start)
+            state = _EventState(state.t, state.y, state.side, state.stats, state.n_iter)
             too_many = (state.t < t_end) & (state.stats.status == SUCCESS)
             status = jnp.where(too_many, TOO_MANY_EVENTS, state.stats.status)
             return eqx.tree_at(lambda s: (s.t, s.stats.status), state, (t_end, status))

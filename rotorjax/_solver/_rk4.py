@@ -132,7 +132,8 @@ class AbstractFixedStep(AbstractScheme):
             t = n * dt
             y_new, t_located = step(n, y)
             p_new = penetration(y_new, coeffs.delta0)
-            stats = stats.after_step(p_prev, p_new, t, t + dt, record, t_located)
+            r2_new = y_new[0] * y_new[0] + y_new[1] * y_new[1] if record else None
+            stats = stats.after_step(p_prev, p_new, t, t + dt, record, t_located, r2_new=r2_new)
             return y_new, n + 1, stats, p_new
 
         # jax.checkpoint keeps reverse-mode memory at O(revolutions + samples), not O(steps).
