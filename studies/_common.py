@@ -18,7 +18,7 @@ DEFAULT_OUT = Path(__file__).resolve().parent / "out"
 #: The paper's figures, in the order they run when none are named.
 FIGURES = ("fig06", "fig08", "fig09", "fig10", "fig11", "fig12", "fig13", "fig14", "fig15")
 #: Studies beyond the paper: run only when named.
-EXTRAS = ("sensitivity_maps", "ks_design", "basins")
+EXTRAS = ("sensitivity_maps", "ks_design", "basins", "friction")
 
 BETA_LOADED = 0.5  # N/P0 of the loaded cases
 SUPPORT_STIFFNESSES = (2e6, 200e6)  # N/m, Figs. 14–15
