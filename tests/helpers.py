@@ -111,3 +111,28 @@ class CompileLog:
             if r.getMessage().startswith("Compiling ")
         ]
         return False
+
+
+#: What each study of `python -m studies` writes, in quick mode as in full.
+STUDY_FILES = {
+    "fig06": ["fig06.png", "fig06.json"]
+    + [f"fig06_bifurcation_{s}.{x}" for s in ("default", "calibrated") for x in ("png", "nc")],
+    "fig08": ["fig08.png", "fig08.json"],
+    "fig09": [f"fig09{p}.{x}" for p in "ab" for x in ("png", "nc")],
+    "fig10": [f"fig10{p}.{x}" for p in "ab" for x in ("png", "nc")],
+    "fig11": ["fig11.png", "fig11.json"],
+    "fig12": [
+        f"fig12_{c}_{E}GPa.{x}"
+        for c in ("internal", "external")
+        for E in (10, 1)
+        for x in ("png", "nc")
+    ],
+    "fig13": ["fig13.png", "fig13.json"],
+    "fig14": [f"fig14_{k}MNm.{x}" for k in (2, 200) for x in ("png", "nc")],
+    "fig15": ["fig15.png", "fig15.json"],
+    "sensitivity_maps": ["sensitivity_maps.png", "sensitivity_maps.json"]
+    + [f"sensitivity_max_normal_force_{a}.nc" for a in ("E_coating", "k_s")],
+    "ks_design": ["ks_design.png", "ks_design.json"],
+    "basins": ["basins_omega.png", "basins_k_s.png", "basins_image.png", "basins.json"],
+    "friction": ["friction.png", "friction.json"],
+}

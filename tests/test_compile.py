@@ -37,6 +37,17 @@ def test_simulate_compiles_once_for_new_floats_and_arrays(path, caplog):
 
 
 @pytest.mark.parametrize("path", list(SOLVER_PATHS))
+def test_the_contact_fraction_is_in_0_1_on_every_path_in_full_contact(path):
+    # Here, after the compile test, to reuse its programs. 1e9 rad/s: a 0.1 m orbit in
+    # contact all the time; summed step times over n_record T gave 1 + 4e-15 on the
+    # fixed-step paths (1 + 6e-12 with the default settings).
+    sol = rj.simulate(rj.RotorParams(), 1e9, y0=Y0, **{**SOLVER_PATHS[path], **SHORT})
+    fraction = float(sol.contact_fraction)
+    assert 0.0 <= fraction <= 1.0 and fraction == pytest.approx(1.0, abs=1e-12)
+    assert "contact_fraction" not in sol.violation_names
+
+
+@pytest.mark.parametrize("path", list(SOLVER_PATHS))
 def test_simulate_under_vmap_equals_single_runs(path):
     settings = {**SOLVER_PATHS[path], **SHORT}
     # Fixed steps agree to rounding. Adaptive steps are chosen from error estimates that

@@ -140,17 +140,6 @@ def test_a_new_limit_never_recompiles(no_rub, caplog):
     assert sol.violation_names == ["shaft_deflection", "shaft_stress"]
 
 
-@pytest.mark.parametrize("path", list(SOLVER_PATHS))
-def test_the_contact_fraction_is_in_0_1_on_every_path_in_full_contact(path):
-    # 1e9 rad/s: a 0.1 m orbit in contact all the time. Summed step times over n_record T
-    # gave 1 + 4e-15 here on the fixed-step paths (1 + 6e-12 with the default settings).
-    sol = rj.simulate(rj.RotorParams(), 1e9, **{**SOLVER_PATHS[path], "n_transient": 6,
-                                                  "n_record": 2})  # fmt: skip
-    fraction = float(sol.contact_fraction)
-    assert 0.0 <= fraction <= 1.0 and fraction == pytest.approx(1.0, abs=1e-12)
-    assert "contact_fraction" not in sol.violation_names
-
-
 def test_every_contact_mode_has_a_path_above():
     modes = {settings["contact"] for settings in SOLVER_PATHS.values()}
     assert modes == set(rj.CONTACT_MODES)

@@ -9,6 +9,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from helpers import STUDY_FILES
 
 import rotorjax as rj
 
@@ -16,29 +17,7 @@ ROOT = Path(__file__).parent.parent
 sys.path.insert(0, str(ROOT))  # studies/ is a package beside rotorjax, not installed
 common = importlib.import_module("studies._common")
 
-# What each study writes, in quick mode as in full.
-FILES = {
-    "fig06": ["fig06.png", "fig06.json"]
-    + [f"fig06_bifurcation_{s}.{x}" for s in ("default", "calibrated") for x in ("png", "nc")],
-    "fig08": ["fig08.png", "fig08.json"],
-    "fig09": [f"fig09{p}.{x}" for p in "ab" for x in ("png", "nc")],
-    "fig10": [f"fig10{p}.{x}" for p in "ab" for x in ("png", "nc")],
-    "fig11": ["fig11.png", "fig11.json"],
-    "fig12": [
-        f"fig12_{c}_{E}GPa.{x}"
-        for c in ("internal", "external")
-        for E in (10, 1)
-        for x in ("png", "nc")
-    ],
-    "fig13": ["fig13.png", "fig13.json"],
-    "fig14": [f"fig14_{k}MNm.{x}" for k in (2, 200) for x in ("png", "nc")],
-    "fig15": ["fig15.png", "fig15.json"],
-    "sensitivity_maps": ["sensitivity_maps.png", "sensitivity_maps.json"]
-    + [f"sensitivity_max_normal_force_{a}.nc" for a in ("E_coating", "k_s")],
-    "ks_design": ["ks_design.png", "ks_design.json"],
-    "basins": ["basins_omega.png", "basins_k_s.png", "basins_image.png", "basins.json"],
-    "friction": ["friction.png", "friction.json"],
-}
+FILES = STUDY_FILES
 
 
 def test_the_registry_names_every_study():
@@ -48,11 +27,13 @@ def test_the_registry_names_every_study():
 
 @pytest.fixture(scope="module")
 def quick_run(tmp_path_factory):
+    """The paper's figures in quick mode (the studies beyond the paper run in
+    `test_extra_studies.py`, so that the two halves run on two workers)."""
     out = tmp_path_factory.mktemp("studies")
-    return out, common.run(common.FIGURES + common.EXTRAS, out=out, quick=True)
+    return out, common.run(common.FIGURES, out=out, quick=True)
 
 
-@pytest.mark.parametrize("name", list(FILES))
+@pytest.mark.parametrize("name", list(common.FIGURES))
 def test_study_runs_quick_and_writes_its_files(quick_run, name):
     out, summary = quick_run
     for file in FILES[name]:
@@ -64,33 +45,11 @@ def test_the_summary_holds_every_study(quick_run):
     out, summary = quick_run
     assert json.loads((out / "summary_quick.json").read_text()) == json.loads(json.dumps(summary))
     # The keys are those of the former `rotorjax reproduce`: "fig6", "fig8" … "fig15".
-    keys = ["fig6", *(f"fig{n}" for n in range(8, 16)), "sensitivity_maps", "ks_design", "basins"]
+    keys = ["fig6", *(f"fig{n}" for n in range(8, 16))]
     assert sorted(summary) == sorted(keys)
     written = {p.name for p in out.iterdir()}
-    assert written == {f for files in FILES.values() for f in files} | {"summary_quick.json"}
-
-
-def test_ks_design_slope_is_the_central_difference_of_the_relocated_ends(quick_run):
-    # dW/d ln k_s by the implicit function theorem on the Neimark–Sacker point's defining
-    # system, against central differences of the point solved again at k_s (1 ± 1e-3).
-    check = quick_run[1]["ks_design"]["slope_check"]
-    assert check["ift"] == pytest.approx(check["central_fd"], rel=1e-5)
-    assert check["ift"] < 0  # a stiffer support moves the restabilising NS up: W shrinks
-
-
-def test_ks_design_ns_curve_meets_the_branch_continued_at_another_k_s(quick_run):
-    # The two-parameter Neimark–Sacker curve against an independent one-parameter branch
-    # at k_s = 10 MN/m, whose NS point is located on its own test function. The curve is
-    # read at 10 MN/m by a quadratic through its three nearest points (error ~ h³).
-    result = json.loads((quick_run[0] / "ks_design.json").read_text())
-    curve, scan = result["ns_curve"], {row["k_s"]: row for row in result["scan"]}
-    assert curve["reached_stop"]
-    k_s, omega = np.asarray(curve["k_s"]), np.asarray(curve["omega"])
-    nearest = np.argsort(np.abs(k_s - 10e6))[:3]
-    on_curve = np.polyval(np.polyfit(k_s[nearest] / 1e6, omega[nearest], 2), 10.0)
-    ends = zip(scan[10e6]["ends"], scan[10e6]["end_types"], strict=True)
-    on_branch = [omega for omega, kind in ends if kind == "neimark_sacker"]
-    assert on_curve == pytest.approx(on_branch[0], rel=1e-6)
+    expected = {f for name in common.FIGURES for f in FILES[name]} | {"summary_quick.json"}
+    assert written == expected
 
 
 @pytest.mark.parametrize(
@@ -126,16 +85,6 @@ def test_studies_run_from_the_command_line(tmp_path):
     assert json.loads(out.stdout)["fig8"]["k_eq_decreasing"]
     assert (tmp_path / "fig08.png").stat().st_size > 0
     assert json.loads((tmp_path / "summary_quick.json").read_text()) == json.loads(out.stdout)
-
-
-@pytest.mark.parametrize("beta", ["0", "0.5"])
-def test_friction_laws_agree_where_the_slip_never_nears_reversal(quick_run, beta):
-    # Table 1's disc (R1 = 0.3 m): the slip stays near R1 ω, so the slip law is the
-    # paper's up to (w/v_s)²/2 ≈ 1e-8 of the friction force.
-    fig9 = quick_run[1]["friction"][f"fig09/beta={beta}"]
-    assert min(fig9["min_slip_ratio"].values()) > 0.5
-    assert fig9["same_motion_share"] == fig9["same_rub_form_share"] == 1.0
-    assert fig9["max_strobe_difference_m"] < 1e-6
 
 
 def test_fig8_trends(quick_run):
