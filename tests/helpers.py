@@ -136,3 +136,20 @@ STUDY_FILES = {
     "basins": ["basins_omega.png", "basins_k_s.png", "basins_image.png", "basins.json"],
     "friction": ["friction.png", "friction.json"],
 }
+
+
+def assert_study_wrote_its_files(out, summary, name, summary_key):
+    """Study `name` of a quick run into `out` wrote every file it names, and its summary."""
+    for file in STUDY_FILES[name]:
+        assert (out / file).stat().st_size > 0, file
+    assert summary_key(name) in summary
+
+
+def assert_run_wrote_only_its_files(out, summary, names):
+    """A quick run of `names` into `out`: `summary_quick.json` holds `summary`, and the
+    folder holds exactly the studies' files and that summary."""
+    import json
+
+    assert json.loads((out / "summary_quick.json").read_text()) == json.loads(json.dumps(summary))
+    written = {p.name for p in out.iterdir()}
+    assert written == {f for name in names for f in STUDY_FILES[name]} | {"summary_quick.json"}

@@ -9,7 +9,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from helpers import STUDY_FILES
+from helpers import assert_run_wrote_only_its_files, assert_study_wrote_its_files
 
 ROOT = Path(__file__).parent.parent
 sys.path.insert(0, str(ROOT))  # studies/ is a package beside rotorjax, not installed
@@ -24,19 +24,13 @@ def quick_run(tmp_path_factory):
 
 @pytest.mark.parametrize("name", list(common.EXTRAS))
 def test_study_runs_quick_and_writes_its_files(quick_run, name):
-    out, summary = quick_run
-    for file in STUDY_FILES[name]:
-        assert (out / file).stat().st_size > 0, file
-    assert common.summary_key(name) in summary
+    assert_study_wrote_its_files(*quick_run, name, common.summary_key)
 
 
 def test_the_summary_holds_every_extra_study(quick_run):
     out, summary = quick_run
-    assert json.loads((out / "summary_quick.json").read_text()) == json.loads(json.dumps(summary))
+    assert_run_wrote_only_its_files(out, summary, common.EXTRAS)
     assert sorted(summary) == sorted(common.summary_key(name) for name in common.EXTRAS)
-    written = {p.name for p in out.iterdir()}
-    expected = {f for name in common.EXTRAS for f in STUDY_FILES[name]} | {"summary_quick.json"}
-    assert written == expected
 
 
 def test_ks_design_slope_is_the_central_difference_of_the_relocated_ends(quick_run):

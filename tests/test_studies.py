@@ -9,7 +9,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from helpers import STUDY_FILES
+from helpers import STUDY_FILES, assert_run_wrote_only_its_files, assert_study_wrote_its_files
 
 import rotorjax as rj
 
@@ -35,21 +35,15 @@ def quick_run(tmp_path_factory):
 
 @pytest.mark.parametrize("name", list(common.FIGURES))
 def test_study_runs_quick_and_writes_its_files(quick_run, name):
-    out, summary = quick_run
-    for file in FILES[name]:
-        assert (out / file).stat().st_size > 0, file
-    assert common.summary_key(name) in summary
+    assert_study_wrote_its_files(*quick_run, name, common.summary_key)
 
 
 def test_the_summary_holds_every_study(quick_run):
     out, summary = quick_run
-    assert json.loads((out / "summary_quick.json").read_text()) == json.loads(json.dumps(summary))
+    assert_run_wrote_only_its_files(out, summary, common.FIGURES)
     # The keys are those of the former `rotorjax reproduce`: "fig6", "fig8" … "fig15".
     keys = ["fig6", *(f"fig{n}" for n in range(8, 16))]
     assert sorted(summary) == sorted(keys)
-    written = {p.name for p in out.iterdir()}
-    expected = {f for name in common.FIGURES for f in FILES[name]} | {"summary_quick.json"}
-    assert written == expected
 
 
 @pytest.mark.parametrize(
