@@ -51,8 +51,8 @@ def map_lyapunov_exponent(
     return jnp.sum(logs) / n_iter
 
 
-#: The fixed-step scheme of each contact law that Lyapunov exponents and shooting use.
 MAP_CONTACTS = ("smooth", "exact", "paper")
+"""The fixed-step scheme of each contact law that Lyapunov exponents and shooting use."""
 
 
 def map_scheme(contact: str, epsilon) -> AbstractFixedStep:

@@ -13,11 +13,12 @@ from ._params import RotorParams
 from ._solution import Solution
 from ._solver import SolverConfig
 
-#: Rub forms, indexed by the codes `rub_form_code` returns.
 RUB_FORMS = ("no_rub", "partial_rub", "full_annular_rub")
-#: Motion types, indexed by the codes `motion_code` returns: period-n is code n − 1.
+"""Rub forms, indexed by the codes `rub_form_code` returns."""
 MAX_PERIOD = 8
 MOTIONS = (*(f"period-{n}" for n in range(1, MAX_PERIOD + 1)), "quasi-periodic", "chaotic")
+"""Motion types, indexed by the codes `motion_code` returns: period-n is code n − 1, then
+quasi-periodic and chaotic."""
 QUASI_PERIODIC, CHAOTIC = MAX_PERIOD, MAX_PERIOD + 1
 
 #: Full annular rub: contact over at least this share of the window, and never lost.

@@ -14,8 +14,8 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, ArrayLike, Float
 
-#: χ, the "minor penetration" fraction of Eq. (20).
 CHI = 0.01
+"""χ, the "minor penetration" fraction of Eq. (20)."""
 
 
 def hertz_stiffness(
@@ -431,8 +431,8 @@ class ExactContact(AbstractContact):
         return ContactLaw.build(k_h, k_c, chi, share=self.coating_share_method)
 
 
-#: Default smoothing width ε (m) of `SmoothContact`.
 DEFAULT_EPSILON = 1e-6
+"""Default smoothing width ε (m) of `SmoothContact`."""
 
 
 class SmoothContact(AbstractContact):

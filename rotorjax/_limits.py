@@ -15,13 +15,13 @@ from jaxtyping import ArrayLike
 
 from ._shaft import BUCKLING_COEFFICIENT
 
-#: The limits a result can pass, in the order of the bits of a `violations` mask.
 LIMIT_NAMES = ("shaft_deflection", "shaft_stress", "penetration", "contact_fraction")
-#: The bit of each limit in a `violations` mask: 1, 2, 4, 8.
+"""The limits a result can pass, in the order of the bits of a `violations` mask."""
 LIMIT_BITS = {name: 1 << i for i, name in enumerate(LIMIT_NAMES)}
-#: The `violations` mask of a result computed under a JAX transformation (traced), where
-#: the host check cannot run: neither valid nor flagged (`Solution.check_limits` checks it).
+"""The bit of each limit in a `violations` mask: 1, 2, 4, 8."""
 UNCHECKED = -1
+"""The `violations` mask of a result computed under a JAX transformation (traced), where the
+host check cannot run: neither valid nor flagged (`Solution.check_limits` checks it)."""
 
 _UNITS = {"max_deflection": "m", "yield_strength": "Pa", "max_penetration": "m"}
 

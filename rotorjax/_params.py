@@ -14,8 +14,8 @@ from ._limits import Limits
 
 KhConvention = Literal["internal", "external", "given"]
 FrictionLaw = Literal["paper", "slip"]
-#: The friction laws of `RotorParams.friction`.
 FRICTION_LAWS = ("paper", "slip")
+"""The friction laws of `RotorParams.friction`."""
 
 
 def _as_float(x):

@@ -30,11 +30,11 @@ from ._simulate import check_omega, check_rk4_stability, check_state
 from ._solver import SOLVER_DEFAULTS, rk4_stepper, stack_state, unstack_state
 from ._vector_field import STATE_NAMES, Coefficients, penetration
 
-#: Scalar responses besides the stroboscopic state components (`STATE_NAMES`).
 RESPONSES = ("mean_amplitude", "max_penetration", "max_normal_force")
+"""Scalar responses besides the stroboscopic state components (`STATE_NAMES`)."""
 
-#: Methods of `sensitivity`; `"auto"` picks `periodic` when the simulated response is periodic.
 METHODS = ("auto", "periodic", "trajectory")
+"""Methods of `sensitivity`; `"auto"` picks `periodic` when the simulated response is periodic."""
 
 #: The solver settings where `sensitivity` has its own defaults (the rest are
 #: `SolverConfig`'s): the response is taken over 16 revolutions, by fixed RK4 steps.

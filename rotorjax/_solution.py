@@ -28,6 +28,7 @@ STATUS_NAMES = (
     "newton_failed",
     "step_failed",
 )
+"""The name of each `Solution.status` code, indexed by the code (0: success)."""
 
 
 def status_name(status):

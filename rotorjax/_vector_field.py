@@ -17,6 +17,8 @@ from ._friction import slip_sign, slip_speed
 from ._params import RotorParams
 
 STATE_NAMES = ("z1", "y1", "z2", "y2", "dz1", "dy1", "dz2", "dy2")
+"""The names of the 8 state components, in order: disc z1, y1 and casing z2, y2 (m), then their
+velocities (m/s)."""
 
 
 class Coefficients(eqx.Module):

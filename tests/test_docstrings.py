@@ -8,7 +8,9 @@ every public dataclass field). Only signatures and docstrings are inspected: not
 
 import dataclasses
 import inspect
+from pathlib import Path
 
+import griffe
 import pytest
 
 import rotorjax
@@ -83,3 +85,20 @@ def test_docstring_names_every_argument(name):
     assert doc is not None, f"{where} has no docstring"
     missing = [n for n in _names_to_document(target) if f"`{n}`" not in doc]
     assert not missing, f"{where}: the docstring does not name {', '.join(missing)}"
+
+
+def test_every_public_constant_has_a_docstring_the_reference_can_show():
+    """The API reference reads the source (griffe): a constant's docstring is the string
+    right after its assignment, a `#:` comment is not seen."""
+    package = griffe.load("rotorjax", search_paths=[str(Path(__file__).parent.parent)])
+    names = [n for n in dir(rotorjax) if not n.startswith("_") and n not in PUBLIC]
+    names += [f"equations.{n}" for n in rotorjax.equations.__all__]
+    names = [n for n in names if n not in PUBLIC]
+    undocumented = []
+    for name in names:
+        member = package[name]
+        target = member.final_target if member.is_alias else member
+        if target.is_attribute and not target.docstring:
+            undocumented.append(name)
+    assert "STATE_NAMES" in names and "equations.CHI" in names
+    assert not undocumented, f"no docstring: {undocumented}"

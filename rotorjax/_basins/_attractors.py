@@ -21,8 +21,10 @@ from .._solver import SOLVER_DEFAULTS, ContactMode, SolverConfig, solver_config
 from .._vector_field import STATE_NAMES
 from ._features import FORWARD, WHIRLS, attractor_name, is_settled, trajectory_features
 
-#: The labels of starts that did not settle and of starts whose solve failed.
-UNSETTLED, FAILED = -1, -2
+UNSETTLED = -1
+"""The attractor label of a start that has not settled by the end of its run."""
+FAILED = -2
+"""The attractor label of a start whose solve failed (status not success)."""
 
 _D = SOLVER_DEFAULTS
 _SLIP_RATIO = {"units": "1", "long_name": "mean slip speed over R1 omega (0: rolling)"}

@@ -11,8 +11,8 @@ from jaxtyping import Array, ArrayLike, Bool, Float
 from .._classify import CHAOTIC, QUASI_PERIODIC, RUB_FORMS
 from .._solution import Solution
 
-#: Whirl directions, indexed by the `whirl` codes: the sign of the dominant full-spectrum peak.
 WHIRLS = ("backward", "forward")
+"""Whirl directions, indexed by the `whirl` codes: the sign of the dominant full-spectrum peak."""
 BACKWARD, FORWARD = 0, 1
 _NO_RUB, _PARTIAL, _FULL = (RUB_FORMS.index(f) for f in RUB_FORMS)
 

@@ -36,8 +36,8 @@ from ._rotor import (
     residual_from_attrs,
 )
 
-#: Every special point `continuation` locates.
 BRANCH_POINTS = (*SPECIAL_POINTS, "grazing", "contact_loss")
+"""Every special point `continuation` locates."""
 _EXTRA_TESTS = (("grazing", grazing_test), ("contact_loss", contact_loss_test))
 _PARAMS = ("omega", "E_coating", *NUMERIC_FIELDS)
 

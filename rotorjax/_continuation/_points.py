@@ -29,6 +29,8 @@ _TESTS = {
     "contact_loss": lambda m, features: features.min_penetration,
 }
 DIFFERENTIABLE_POINTS = tuple(_TESTS)
+"""The special points that `special_point_value` and `continue_special_point` solve again
+(differentiably) and follow."""
 
 
 _MONODROMY_FREE = ("grazing", "contact_loss")

@@ -20,6 +20,7 @@ from .._contact import DEFAULT_EPSILON
 
 ContactMode = Literal["smooth", "exact", "paper", "smooth_then_exact"]
 CONTACT_MODES = ("smooth", "exact", "paper", "smooth_then_exact")
+"""The contact treatments of `simulate`'s `contact` (see `SolverConfig`)."""
 
 #: Fewest steps per revolution of the located exact scheme (its phase rotations need
 #: ω dt ≤ π/4).
@@ -128,10 +129,10 @@ class SolverConfig(eqx.Module):
         )
 
 
-#: Every setting's default, read from `SolverConfig`'s fields (read-only).
 SOLVER_DEFAULTS = types.MappingProxyType(
     {f.name: f.default for f in dataclasses.fields(SolverConfig)}
 )
+"""Every setting's default, read from `SolverConfig`'s fields (read-only)."""
 #: Each setting's help text and units, for the command line and the docs.
 SOLVER_HELP = {f.name: dict(f.metadata) for f in dataclasses.fields(SolverConfig)}
 
