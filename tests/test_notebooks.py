@@ -1,7 +1,15 @@
 """Every notebook runs top to bottom (quick mode is the notebooks' default) and shows what
-it says it shows: the numbers it prints are checked against independent values."""
+it says it shows: the numbers it prints are checked against independent values.
 
+The documentation site (mkdocs.yml) is built here too, with `mkdocs build --strict`, from the
+same executed notebooks: its Examples are these notebooks, so one execution serves both."""
+
+import argparse
+import inspect
+import os
 import re
+import subprocess
+import sys
 from pathlib import Path
 
 import nbformat
@@ -10,10 +18,10 @@ import pytest
 from nbclient import NotebookClient
 
 import rotorjax as rj
+from rotorjax._cli import build_parser
 
-NOTEBOOKS = {
-    p.stem: p for p in sorted((Path(__file__).parent.parent / "notebooks").glob("*.ipynb"))
-}
+ROOT = Path(__file__).parent.parent
+NOTEBOOKS = {p.stem: p for p in sorted((ROOT / "notebooks").glob("*.ipynb"))}
 _EXECUTED = {}
 
 
@@ -99,3 +107,56 @@ def test_parameter_notebook_finds_the_first_rub_and_calibrates(tmp_path_factory)
     before, after = (float(x) for x in re.search(r"max error (\S+)% -> calibrated (\S+)%", text)
                      .groups())  # fmt: skip
     assert before > 40 and after < 2  # REPRODUCTION.md row 16: 49% before, 1.4% after
+
+
+@pytest.fixture(scope="module")
+def site(tmp_path_factory):
+    """The documentation site, built strictly from the executed notebooks: its folder."""
+    copies = tmp_path_factory.mktemp("executed")
+    for name, path in NOTEBOOKS.items():
+        nbformat.write(executed(name, tmp_path_factory), copies / path.name)
+    out = tmp_path_factory.mktemp("site")
+    env = {**os.environ, "ROTORJAX_DOCS_NOTEBOOKS": str(copies), "NO_MKDOCS_2_WARNING": "1"}
+    build = subprocess.run(
+        [sys.executable, "-m", "mkdocs", "build", "--strict", "-f", str(ROOT / "mkdocs.yml"),
+         "-d", str(out)],
+        capture_output=True, text=True, env=env, cwd=ROOT,
+    )  # fmt: skip
+    assert build.returncode == 0, build.stderr[-4000:]
+    return out
+
+
+def anchors(site, page):
+    return set(re.findall(r'id="([^"]+)"', (site / page / "index.html").read_text()))
+
+
+def test_site_renders_every_notebook_with_its_outputs(site):
+    for path in NOTEBOOKS.values():
+        page = (site / "examples" / path.stem / "index.html").read_text()
+        assert "data:image/png;base64" in page, path.name  # a figure the build's run drew
+
+
+def test_api_reference_documents_every_public_name(site):
+    documented = set().union(*(anchors(site, p.relative_to(site).parent)
+                               for p in (site / "api").glob("*/index.html")))  # fmt: skip
+    missing = []
+    for name in (n for n in dir(rj) if not n.startswith("_")):
+        value = getattr(rj, name)
+        if inspect.ismodule(value):  # a namespace: each of its public names
+            missing += [f"{name}.{n}" for n in value.__all__
+                        if f"rotorjax.{name}.{n}" not in documented]  # fmt: skip
+        elif f"rotorjax.{name}" not in documented:
+            missing.append(name)
+    assert not missing, f"not in the API reference: {missing}"
+
+
+def test_cli_reference_shows_every_subcommand_and_option(site):
+    page = (site / "cli" / "index.html").read_text()
+    sections = dict(re.findall(r'id="rotorjax-([\w-]+)"(.*?)(?=id="rotorjax-|$)', page, re.S))
+    (commands,) = [a for a in build_parser()._actions
+                   if isinstance(a, argparse._SubParsersAction)]  # fmt: skip
+    for name, subparser in commands.choices.items():
+        assert name in sections, f"rotorjax {name} is not in the CLI reference"
+        for action in subparser._actions:  # -h/--help: said once, at the top of the page
+            for option in [] if isinstance(action, argparse._HelpAction) else action.option_strings:
+                assert f"<code>{option}</code>" in sections[name], (name, option)
