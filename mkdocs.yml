@@ -55,6 +55,7 @@ plugins:
       include: ["*.ipynb"]  # the Examples: docs/_hooks.py adds them
       execute: false  # docs/_hooks.py executes them once, in a scratch folder
       include_source: true
+      cache: false  # no .cache/ folder in the repository
   - mkdocstrings:
       default_handler: python
       handlers:

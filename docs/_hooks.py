@@ -16,6 +16,7 @@
 import argparse
 import os
 import re
+import shutil
 import tempfile
 from pathlib import Path
 
@@ -25,6 +26,7 @@ from mkdocs.structure.files import File
 ROOT = Path(__file__).resolve().parent.parent
 PAGES_FROM_ROOT = {"reproduction.md": "REPRODUCTION.md", "benchmarks.md": "BENCHMARKS.md"}
 CLI_MARKER = "<!-- rotorjax-cli-reference -->"
+_SCRATCH = []  # this build's scratch folders, removed after it
 _API_ENTRY = re.compile(r"^::: (rotorjax(?:\.equations)?\.(\w+))\s*$", re.MULTILINE)
 
 
@@ -58,6 +60,7 @@ def _executed_notebooks(scratch: Path) -> dict[str, Path]:
 @event_priority(100)  # before mkdocs-jupyter turns the notebooks into pages
 def _add_files(files, config):
     scratch = Path(tempfile.mkdtemp(prefix="rotorjax-docs-"))
+    _SCRATCH.append(scratch)
     for name, path in _executed_notebooks(scratch).items():
         files.append(File.generated(config, f"examples/{name}", abs_src_path=str(path)))
     for page, source in PAGES_FROM_ROOT.items():
@@ -81,6 +84,11 @@ def _restore_notebook_paths(files, config):
 
 
 on_files = CombinedEvent(_add_files, _restore_notebook_paths)
+
+
+def on_post_build(config):
+    while _SCRATCH:
+        shutil.rmtree(_SCRATCH.pop(), ignore_errors=True)
 
 
 def _option_row(action: argparse.Action) -> str:
