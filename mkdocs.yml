@@ -62,7 +62,10 @@ plugins:
         python:
           paths: ["."]
           options:
-            extensions: ["docs/_griffe.py:RuntimeDefaults"]
+            extensions:
+              - docs/_griffe.py:RuntimeDefaults
+              - docs/_griffe.py:FieldsInTheClassDocstring
+            show_labels: false
             docstring_style: null
             show_root_heading: true
             show_root_full_path: false

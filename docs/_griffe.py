@@ -1,4 +1,4 @@
-"""A griffe extension for the API reference (mkdocs.yml, mkdocstrings `extensions`).
+"""Griffe extensions for the API reference (mkdocs.yml, mkdocstrings `extensions`).
 
 Signatures read their defaults from the source, so `n_record: int = _D["n_record"]` would
 show the lookup, not the value. This extension evaluates each default of the form
@@ -22,3 +22,15 @@ class RuntimeDefaults(griffe.Extension):
                 module = importlib.import_module(func.module.path)
                 table = getattr(module, match.group(1))
                 parameter.default = repr(table[ast.literal_eval(match.group(2))])
+
+
+class FieldsInTheClassDocstring(griffe.Extension):
+    """A class's fields are documented in its own docstring (`**Fields:**`), so their
+    undocumented attribute entries would only repeat them: drop those entries."""
+
+    def on_class_members(self, *, cls, **kwargs):
+        if "**Fields:**" not in (cls.docstring.value if cls.docstring else ""):
+            return
+        for name, member in list(cls.members.items()):
+            if member.is_attribute and not member.docstring:
+                cls.del_member(name)

@@ -1,10 +1,11 @@
 """MkDocs hooks of the rotorjax site (`hooks:` in mkdocs.yml).
 
-- The notebooks of `notebooks/` become the *Examples* pages, executed once per build in a
-  scratch folder (a failing cell fails the build). `ROTORJAX_DOCS_NOTEBOOKS=DIR` renders the
-  already executed copies in DIR instead (the test suite executes them once for both its
-  notebook tests and the site); `ROTORJAX_DOCS_EXECUTE=0` renders them unexecuted, for a
-  quick `mkdocs serve`.
+- The notebooks of `notebooks/` become the *Examples* pages, executed in a scratch folder
+  (a failing cell fails the build) and kept in the temporary folder, so that a rebuild runs
+  a notebook again only when it or the package's code has changed.
+  `ROTORJAX_DOCS_NOTEBOOKS=DIR` renders the already executed copies in DIR instead (the
+  test suite executes them once for both its notebook tests and the site);
+  `ROTORJAX_DOCS_EXECUTE=0` renders them unexecuted, for a quick `mkdocs serve`.
 - REPRODUCTION.md, BENCHMARKS.md and the figures of `studies/figures/` are pages and files
   of the site at the same relative paths as in the repository, so their links hold.
 - `cli.md` gets the reference of every subcommand, generated from `rotorjax`'s argparse
@@ -14,6 +15,7 @@
 """
 
 import argparse
+import hashlib
 import os
 import re
 import shutil
@@ -45,16 +47,30 @@ def _executed_notebooks(scratch: Path) -> dict[str, Path]:
     import nbformat
     from nbclient import NotebookClient
 
+    cache = Path(tempfile.gettempdir()) / "rotorjax-docs-notebooks"
+    cache.mkdir(exist_ok=True)
     copies = {}
     for source in sources:
+        copies[source.name] = cache / f"{_notebook_key(source)}.ipynb"
+        if copies[source.name].is_file():  # executed before, with this code
+            continue
         notebook = nbformat.read(source, as_version=4)
         workdir = scratch / source.stem
         workdir.mkdir(parents=True, exist_ok=True)
         NotebookClient(notebook, timeout=600, kernel_name="python3",
                        resources={"metadata": {"path": str(workdir)}}).execute()  # fmt: skip
-        copies[source.name] = scratch / source.name
-        nbformat.write(notebook, copies[source.name])
+        nbformat.write(notebook, scratch / source.name)
+        os.replace(scratch / source.name, copies[source.name])  # whole, or not at all
     return copies
+
+
+def _notebook_key(source: Path) -> str:
+    """A digest of the notebook and of the package's code: a rebuild (`mkdocs serve`) runs
+    a notebook again only if either changed."""
+    digest = hashlib.sha256(source.read_bytes())
+    for path in sorted((ROOT / "rotorjax").rglob("*.py")):
+        digest.update(path.read_bytes())
+    return f"{source.stem}-{digest.hexdigest()[:16]}"
 
 
 @event_priority(100)  # before mkdocs-jupyter turns the notebooks into pages
