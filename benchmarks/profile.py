@@ -50,7 +50,8 @@ def _steps(contact, with_stats, located=False):
             y_new = step(n, y)
             if with_stats:
                 p0, p1 = penetration(y, coeffs.delta0), penetration(y_new, coeffs.delta0)
-                stats = stats.after_step(p0, p1, n * dt, (n + 1) * dt, True)
+                r2 = y_new[0] * y_new[0] + y_new[1] * y_new[1]
+                stats = stats.after_step(p0, p1, n * dt, (n + 1) * dt, True, r2_new=r2)
             return y_new, stats
 
         stats = Stats.start(penetration(y0, coeffs.delta0))
