@@ -59,9 +59,13 @@ QUICK_PLAN = [
 ]
 
 
-def _run_worker(workload, impl, devices, subset, repeats):
+def _run_worker(workload, impl, devices, subset, repeats, gpu=False):
+    """One row in a fresh process. On the CPU a one-device row runs on one core, as the
+    serial baselines (numba, SciPy) do."""
     spec = dict(workload=workload, impl=impl, devices=devices, subset=subset, repeats=repeats)
-    return run_on_devices(["benchmarks._worker", json.dumps(spec)], devices, f"worker {spec}")
+    pin = devices == 1 and not gpu
+    return run_on_devices(["benchmarks._worker", json.dumps(spec)], devices, f"worker {spec}",
+                          pin_one_core=pin)  # fmt: skip
 
 
 def _reference():
@@ -111,7 +115,7 @@ def main(argv=None):
     results = []
     for item in plan:
         print(f"running {item} ...", file=sys.stderr, flush=True)
-        results.append(_run_worker(*item))
+        results.append(_run_worker(*item, gpu=args.gpu))
     ref = _reference()
     for r in results:
         errors = {k: float(np.max(np.abs(np.asarray(v) - ref[k]))) for k, v in r["checks"].items()}

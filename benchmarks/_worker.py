@@ -26,10 +26,16 @@ WGRID = dict(
 CHECK_OMEGAS = (100.0, 140.0, 500.0)
 
 
-def run_on_devices(args, devices, what="worker"):
+def one_core():
+    """Restrict the calling process to one of the cores it may run on (a `preexec_fn`)."""
+    os.sched_setaffinity(0, {min(os.sched_getaffinity(0))})
+
+
+def run_on_devices(args, devices, what="worker", pin_one_core=False):
     """`python -m <args…>` in a fresh process on `devices` forced host devices (added to the
     caller's `XLA_FLAGS`); its last stdout line, parsed as JSON. Raises with the stderr's
-    tail if it fails."""
+    tail if it fails. `pin_one_core`: the process may use one core only (a "one core" row:
+    a one-device process on a 2-core machine is otherwise free to use both)."""
     env = dict(os.environ)
     env["XLA_FLAGS"] = (
         env.get("XLA_FLAGS", "") + f" --xla_force_host_platform_device_count={devices}"
@@ -37,7 +43,8 @@ def run_on_devices(args, devices, what="worker"):
     if devices > 1:  # forced host devices only make sense on the CPU
         env["JAX_PLATFORMS"] = "cpu"
     out = subprocess.run([sys.executable, "-m", *args], capture_output=True, text=True, env=env,
-                         cwd=Path(__file__).parent.parent)  # fmt: skip
+                         cwd=Path(__file__).parent.parent,
+                         preexec_fn=one_core if pin_one_core else None)  # fmt: skip
     if out.returncode != 0:
         raise RuntimeError(f"{what} failed:\n{out.stderr[-3000:]}")
     return json.loads(out.stdout.strip().splitlines()[-1])
