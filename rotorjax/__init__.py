@@ -4,14 +4,18 @@ Importing rotorjax enables JAX's float64 mode: the contact stages lie at sub-nan
 penetrations and need it (SPEC §2.6). If JAX's backend has not started yet, it also
 exposes every CPU core as a host device (`XLA_FLAGS`), so that batched entry points shard
 over them; `ROTORJAX_HOST_DEVICES=off` (or your own `XLA_FLAGS` device count) prevents it.
-The paper's equations, one function each, are in `rotorjax.equations`.
+On a CPU with AVX-512 it asks XLA for 512-bit vectors; `ROTORJAX_CPU_VECTOR_WIDTH=off` (or
+your own `--xla_cpu_prefer_vector_width`) prevents it. The paper's equations, one function
+each, are in `rotorjax.equations`.
 """
 
 import importlib.metadata as _metadata
 
 from ._platform import use_all_cores as _use_all_cores
+from ._platform import use_wide_vectors as _use_wide_vectors
 
 _use_all_cores()  # every core a host device, if JAX has not started (see README)
+_use_wide_vectors()  # 512-bit vectors on a CPU with AVX-512, likewise
 
 import jax as _jax
 

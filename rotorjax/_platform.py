@@ -1,9 +1,9 @@
-"""How rotorjax sets JAX up before it starts: every CPU core as a host device, and the
-command line's persistent compilation cache.
+"""How rotorjax sets JAX up before it starts: every CPU core as a host device, 512-bit
+vectors on a CPU with AVX-512, and the command line's persistent compilation cache.
 
 Nothing here changes JAX once its backend has started, and the user's own settings win:
-an `XLA_FLAGS` that already sets `--xla_force_host_platform_device_count`, a
-`JAX_COMPILATION_CACHE_DIR`, or the variables below.
+an `XLA_FLAGS` that already sets `--xla_force_host_platform_device_count` or
+`--xla_cpu_prefer_vector_width`, a `JAX_COMPILATION_CACHE_DIR`, or the variables below.
 """
 
 import os
@@ -12,9 +12,12 @@ from pathlib import Path
 
 #: `auto` (default: one host device per core), a number of devices, or `off`.
 ENV_HOST_DEVICES = "ROTORJAX_HOST_DEVICES"
+#: `auto` (default: 512 where the CPU has AVX-512), a vector width in bits, or `off`.
+ENV_VECTOR_WIDTH = "ROTORJAX_CPU_VECTOR_WIDTH"
 #: The command line's compilation cache folder, or `off`.
 ENV_CACHE_DIR = "ROTORJAX_CACHE_DIR"
 _DEVICE_FLAG = "--xla_force_host_platform_device_count"
+_VECTOR_FLAG = "--xla_cpu_prefer_vector_width"
 _OFF = ("0", "off", "no", "false", "none")
 
 
@@ -61,6 +64,47 @@ def use_all_cores(environ=os.environ) -> int | None:
         return None
     environ["XLA_FLAGS"] = f"{environ.get('XLA_FLAGS', '')} {_DEVICE_FLAG}={count}".strip()
     return count
+
+
+def cpu_has_avx512(cpuinfo: str | None = None) -> bool:
+    """Whether the CPU has AVX-512 (the `avx512f` flag of /proc/cpuinfo; False where there
+    is none to read)."""
+    if cpuinfo is None:
+        try:
+            cpuinfo = Path("/proc/cpuinfo").read_text()
+        except OSError:
+            return False
+    return any(line.startswith("flags") and " avx512f" in f"{line} " for line in
+               cpuinfo.splitlines())  # fmt: skip
+
+
+def vector_width(environ=os.environ, avx512: bool | None = None) -> int | None:
+    """The CPU vector width (bits) `ROTORJAX_CPU_VECTOR_WIDTH` asks for (None: leave XLA's
+    default, 256 bits on x86). `auto`: 512 where the CPU has AVX-512 (`avx512` overrides
+    the check), which makes the smooth fixed-step path about 1.25× faster (BENCHMARKS.md)
+    and changes no result."""
+    value = environ.get(ENV_VECTOR_WIDTH, "auto").strip().lower()
+    if value in ("", "auto"):
+        return 512 if (cpu_has_avx512() if avx512 is None else avx512) else None
+    if value in _OFF:
+        return None
+    if value not in ("128", "256", "512"):
+        raise ValueError(
+            f"{ENV_VECTOR_WIDTH} = {value!r} is not allowed: must be 'auto', 'off', 128, 256 or 512"
+        )
+    return int(value)
+
+
+def use_wide_vectors(environ=os.environ, avx512: bool | None = None) -> int | None:
+    """Ask XLA's CPU compiler for `vector_width` bits, before JAX's backend starts, unless
+    the user's `XLA_FLAGS` already sets it. Returns the width it set, or None."""
+    if _VECTOR_FLAG in environ.get("XLA_FLAGS", "") or backend_started():
+        return None
+    width = vector_width(environ, avx512)
+    if width is None:
+        return None
+    environ["XLA_FLAGS"] = f"{environ.get('XLA_FLAGS', '')} {_VECTOR_FLAG}={width}".strip()
+    return width
 
 
 def default_cache_dir(environ=os.environ) -> Path:

@@ -12,7 +12,13 @@ import pytest
 from helpers import run_on_host_devices
 
 import rotorjax as rj
-from rotorjax._platform import cache_dir, host_device_count, use_all_cores
+from rotorjax._platform import (
+    cache_dir,
+    cpu_has_avx512,
+    host_device_count,
+    use_all_cores,
+    vector_width,
+)
 
 #: Results of `bifurcation` (sharded fixed steps, exponents included), `grid` (sharded), an
 #: adaptive smooth `bifurcation` (sharded) and an event-located exact one (chunks on one
@@ -82,6 +88,54 @@ def test_a_users_xla_flags_win_and_a_started_backend_is_left_alone():
     jax.devices()  # JAX's backend starts
     environ = {"ROTORJAX_HOST_DEVICES": "4"}
     assert use_all_cores(environ) is None and "XLA_FLAGS" not in environ
+
+
+#: A smooth and a located exact trajectory (hex floats), and the XLA_FLAGS rotorjax set.
+WIDTH_SCRIPT = """
+import json, os
+import numpy as np
+import rotorjax as rj
+hexes = lambda a: [float(v).hex() for v in np.asarray(a).ravel()]
+kw = dict(n_transient=20, n_record=2, samples_per_rev=64)
+smooth = rj.simulate(rj.RotorParams(), 500.0, **kw)
+exact = rj.simulate(rj.RotorParams(), 140.0, contact="exact", adaptive=False, **kw)
+print(json.dumps({"flags": os.environ.get("XLA_FLAGS", ""),
+                  "results": hexes(smooth.ys) + hexes(exact.ys) + hexes(exact.max_penetration)}))
+"""
+
+
+def _run_with(environ, script=WIDTH_SCRIPT):
+    env = {**os.environ, "ROTORJAX_HOST_DEVICES": "1", "JAX_PLATFORMS": "cpu", **environ}
+    if "XLA_FLAGS" not in environ:
+        env.pop("XLA_FLAGS", None)
+    out = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True,
+                         env=env, check=True, cwd=Path(__file__).parent.parent)  # fmt: skip
+    return json.loads(out.stdout.strip().splitlines()[-1])
+
+
+def test_vector_width_follows_the_variable_and_the_cpu():
+    assert vector_width({}, avx512=True) == 512 and vector_width({}, avx512=False) is None
+    assert vector_width({"ROTORJAX_CPU_VECTOR_WIDTH": "256"}, avx512=True) == 256
+    assert vector_width({"ROTORJAX_CPU_VECTOR_WIDTH": "off"}, avx512=True) is None
+    with pytest.raises(ValueError, match="ROTORJAX_CPU_VECTOR_WIDTH = '300'"):
+        vector_width({"ROTORJAX_CPU_VECTOR_WIDTH": "300"})
+    assert cpu_has_avx512("flags\t\t: fpu sse2 avx2 avx512f avx512dq\n")
+    assert not cpu_has_avx512("flags\t\t: fpu sse2 avx2 avx512_vnni_like\n")
+
+
+def test_results_do_not_depend_on_the_vector_width():
+    narrow = _run_with({"ROTORJAX_CPU_VECTOR_WIDTH": "256"})
+    wide = _run_with({"ROTORJAX_CPU_VECTOR_WIDTH": "512"})
+    assert "--xla_cpu_prefer_vector_width=256" in narrow["flags"]
+    assert "--xla_cpu_prefer_vector_width=512" in wide["flags"]
+    assert narrow["results"] == wide["results"]  # to the last bit
+
+
+def test_a_users_vector_width_wins():
+    script = "import json, os, rotorjax; print(json.dumps({'flags': os.environ['XLA_FLAGS']}))"
+    user = _run_with({"XLA_FLAGS": "--xla_cpu_prefer_vector_width=128",
+                      "ROTORJAX_CPU_VECTOR_WIDTH": "512"}, script)  # fmt: skip
+    assert user["flags"] == "--xla_cpu_prefer_vector_width=128"
 
 
 def test_cache_folder_follows_flag_then_variables():
