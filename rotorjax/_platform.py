@@ -60,10 +60,14 @@ def use_all_cores(environ=os.environ) -> int | None:
     if _DEVICE_FLAG in environ.get("XLA_FLAGS", "") or backend_started():
         return None
     count = host_device_count(environ)
-    if count is None or count == 1:
-        return None
-    environ["XLA_FLAGS"] = f"{environ.get('XLA_FLAGS', '')} {_DEVICE_FLAG}={count}".strip()
-    return count
+    return _add_xla_flag(environ, _DEVICE_FLAG, None if count == 1 else count)
+
+
+def _add_xla_flag(environ, flag: str, value: int | None) -> int | None:
+    """Append `flag=value` to `XLA_FLAGS` (nothing for None); returns `value`."""
+    if value is not None:
+        environ["XLA_FLAGS"] = f"{environ.get('XLA_FLAGS', '')} {flag}={value}".strip()
+    return value
 
 
 def cpu_has_avx512(cpuinfo: str | None = None) -> bool:
@@ -100,11 +104,7 @@ def use_wide_vectors(environ=os.environ, avx512: bool | None = None) -> int | No
     the user's `XLA_FLAGS` already sets it. Returns the width it set, or None."""
     if _VECTOR_FLAG in environ.get("XLA_FLAGS", "") or backend_started():
         return None
-    width = vector_width(environ, avx512)
-    if width is None:
-        return None
-    environ["XLA_FLAGS"] = f"{environ.get('XLA_FLAGS', '')} {_VECTOR_FLAG}={width}".strip()
-    return width
+    return _add_xla_flag(environ, _VECTOR_FLAG, vector_width(environ, avx512))
 
 
 def default_cache_dir(environ=os.environ) -> Path:

@@ -21,12 +21,13 @@ def assert_significant(actual, desired, digits=6):
     np.testing.assert_array_less(np.abs(actual - desired), 0.55 * unit)
 
 
-def run_on_host_devices(script: str, devices: int) -> dict:
+def run_on_host_devices(script: str, devices: int, environ: dict | None = None) -> dict:
     """`python -c script` in a fresh process with `devices` host devices (rotorjax's own
-    `ROTORJAX_HOST_DEVICES`, no `XLA_FLAGS`), from the repository root; its last stdout
-    line, parsed as JSON."""
+    `ROTORJAX_HOST_DEVICES`, no `XLA_FLAGS` unless `environ` gives one) and the variables
+    of `environ`, from the repository root; its last stdout line, parsed as JSON."""
     env = {**os.environ, "ROTORJAX_HOST_DEVICES": str(devices), "JAX_PLATFORMS": "cpu"}
     env.pop("XLA_FLAGS", None)
+    env.update(environ or {})
     out = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True,
                          env=env, check=True, cwd=Path(__file__).parent.parent)  # fmt: skip
     return json.loads(out.stdout.strip().splitlines()[-1])

@@ -105,12 +105,7 @@ print(json.dumps({"flags": os.environ.get("XLA_FLAGS", ""),
 
 
 def _run_with(environ, script=WIDTH_SCRIPT):
-    env = {**os.environ, "ROTORJAX_HOST_DEVICES": "1", "JAX_PLATFORMS": "cpu", **environ}
-    if "XLA_FLAGS" not in environ:
-        env.pop("XLA_FLAGS", None)
-    out = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True,
-                         env=env, check=True, cwd=Path(__file__).parent.parent)  # fmt: skip
-    return json.loads(out.stdout.strip().splitlines()[-1])
+    return run_on_host_devices(script, 1, environ)
 
 
 def test_vector_width_follows_the_variable_and_the_cpu():

@@ -91,9 +91,9 @@ def test_every_public_constant_has_a_docstring_the_reference_can_show():
     """The API reference reads the source (griffe): a constant's docstring is the string
     right after its assignment, a `#:` comment is not seen."""
     package = griffe.load("rotorjax", search_paths=[str(Path(__file__).parent.parent)])
-    names = [n for n in dir(rotorjax) if not n.startswith("_") and n not in PUBLIC]
+    names = [n for n in dir(rotorjax) if not n.startswith("_")]
     names += [f"equations.{n}" for n in rotorjax.equations.__all__]
-    names = [n for n in names if n not in PUBLIC]
+    names = [n for n in names if n not in PUBLIC]  # functions and classes: tested above
     undocumented = []
     for name in names:
         member = package[name]
