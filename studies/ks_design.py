@@ -66,13 +66,17 @@ def stable_width(params, branch, fd_step=None):
         return rj.special_point_value(eqx.tree_at(lambda p: p.k_s, params, jnp.exp(x)),
                                       branch, index)  # fmt: skip
 
+    def speed_and_slope(x, index):
+        return jax.jvp(lambda x: end_speed(x, index), (x,), (jnp.ones(()),))
+
     def end_slope(index):
         if index is None:
             return 0.0
-        if fd_step is not None:
+        if fd_step is not None:  # the primal of the same forward-mode program: no new compile
             h = jnp.asarray(fd_step)
-            return float((end_speed(log_k + h, index) - end_speed(log_k - h, index)) / (2 * h))
-        return float(jax.jvp(lambda x: end_speed(x, index), (log_k,), (jnp.ones(()),))[1])
+            up, down = (speed_and_slope(log_k + sign * h, index)[0] for sign in (1, -1))
+            return float((up - down) / (2 * h))
+        return float(speed_and_slope(log_k, index)[1])
 
     intervals = sorted(sorted(pair) for pair in zip(ends[::2], ends[1::2], strict=True))
     union = []  # merged [low end, high end]
