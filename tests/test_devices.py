@@ -172,3 +172,27 @@ def test_importing_rotorjax_compiles_nothing_and_leaves_the_backend_unstarted():
                          env={**os.environ, "JAX_LOG_COMPILES": "1"})  # fmt: skip
     assert out.stdout.strip() == "False" and "Compiling" not in out.stderr
     assert rj.__version__ != "0+unknown"
+
+
+def test_importing_rotorjax_leaves_the_result_libraries_unloaded_until_used():
+    # The public names are imported on first use: `import rotorjax` (and so every CLI
+    # call) pays for xarray, zarr and optax only when a result needs them.
+    code = ("import sys, rotorjax\nheavy = ('xarray', 'zarr', 'optax', 'matplotlib')\n"
+            "before = [m for m in heavy if m in sys.modules]\nrotorjax.grid\n"
+            "print(before, 'xarray' in sys.modules)")  # fmt: skip
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         check=True)  # fmt: skip
+    assert out.stdout.strip() == "[] True"
+
+
+def test_every_public_name_is_the_object_its_module_defines():
+    import importlib
+
+    from rotorjax import _PUBLIC
+
+    assert {name for name in dir(rj) if not name.startswith("_")} == set(_PUBLIC)
+    for name, (module, attribute) in _PUBLIC.items():
+        defined = importlib.import_module(module, "rotorjax")
+        assert getattr(rj, name) is (defined if attribute is None else getattr(defined, attribute))
+    with pytest.raises(AttributeError, match="has no attribute 'simulation'"):
+        rj.simulation  # noqa: B018
