@@ -1,5 +1,6 @@
 """`LocatedExact`: fixed RK4 steps of the exact law, each contact change located."""
 
+import jax
 import jax.numpy as jnp
 
 from .._contact import ExactContact
@@ -38,6 +39,21 @@ def hermite_crossing(p0, v0, p1, v1, h, n_iter=6):
     return theta
 
 
+@jax.custom_batching.custom_vmap
+def any_lane(flag):
+    """`flag` (bool), reduced with `any` over every batch axis that `vmap` adds: so that a
+    `lax.cond` on it stays a branch under `vmap` (taken if some lane needs it) instead of
+    becoming a select that computes both sides. Inside `shard_map` the reduction is over
+    the device's own lanes: no device waits for another."""
+    return flag
+
+
+@any_lane.def_vmap
+def _any_lane_vmap(axis_size, in_batched, flag):
+    del axis_size
+    return (jnp.any(flag, axis=0) if in_batched[0] else flag), False
+
+
 def located_stepper(coeffs, omega, contact, steps_per_rev):
     """(step, dt): fixed-step RK4 with each contact onset or loss located and stepped to.
 
@@ -47,6 +63,10 @@ def located_stepper(coeffs, omega, contact, steps_per_rev):
     and the scheme stays 4th order. The reported t_cross is then refined by one Newton step
     on p along the first substep (free: p and dp/dt need no field evaluation). Two crossings
     inside one step (a graze) are not seen.
+
+    Under `vmap` the split (7 more field evaluations) runs only in the steps where some
+    lane crosses (`any_lane`); the lanes that do not cross keep the plain step, so each
+    lane's result is the same as on its own.
     """
     law = contact_law(coeffs, contact)
     table = phase_table(steps_per_rev)
@@ -62,17 +82,25 @@ def located_stepper(coeffs, omega, contact, steps_per_rev):
         y_full = rk4_phased(field, y, dt, start, half, end, k1)
         p0, p1 = penetration(y, delta0), penetration(y_full, delta0)
         crossed = (p0 > 0) != (p1 > 0)
-        theta = hermite_crossing(p0, penetration_rate(y), p1, penetration_rate(y_full), dt)
-        # Both substeps are always computed: under vmap a branch would cost as much.
-        s = theta * dt
-        at_s = rotate(start, omega * s)
-        y_cross = rk4_phased(field, y, s, start, rotate(start, omega * s / 2), at_s, k1)
-        rest = dt - s
-        y_split = rk4_phased(field, y_cross, rest, at_s, rotate(start, omega * (s + rest / 2)), end)
-        y_new = tuple(jnp.where(crossed, a, b) for a, b in zip(y_split, y_full, strict=True))
-        rate = penetration_rate(y_cross)
-        newton = -penetration(y_cross, delta0) / jnp.where(rate != 0, rate, 1.0)
-        return y_new, jnp.clip(s + newton, 0.0, dt), crossed
+
+        def split(_):
+            theta = hermite_crossing(p0, penetration_rate(y), p1, penetration_rate(y_full), dt)
+            s = theta * dt
+            at_s = rotate(start, omega * s)
+            y_cross = rk4_phased(field, y, s, start, rotate(start, omega * s / 2), at_s, k1)
+            rest = dt - s
+            y_split = rk4_phased(field, y_cross, rest, at_s,
+                                 rotate(start, omega * (s + rest / 2)), end)  # fmt: skip
+            y_new = tuple(jnp.where(crossed, a, b) for a, b in zip(y_split, y_full, strict=True))
+            rate = penetration_rate(y_cross)
+            newton = -penetration(y_cross, delta0) / jnp.where(rate != 0, rate, 1.0)
+            return y_new, jnp.clip(s + newton, 0.0, dt)
+
+        def plain(_):
+            return y_full, jnp.zeros_like(p0)
+
+        y_new, s_cross = jax.lax.cond(any_lane(crossed), split, plain, None)
+        return y_new, s_cross, crossed
 
     return step, dt
 
