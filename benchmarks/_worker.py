@@ -99,15 +99,21 @@ def _jax_impl(spec, omegas):
     n_dev = len(devices)
     pad = (-omegas.size) % n_dev
     padded = np.concatenate([omegas, np.repeat(omegas[-1:], pad, axis=0)])
+    program = run
     if n_dev > 1:
         from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
-        sharding = NamedSharding(Mesh(np.array(devices), ("batch",)), PartitionSpec("batch"))
-        w = jax.device_put(jnp.asarray(padded), sharding)
+        mesh = Mesh(np.array(devices), ("batch",))
+        w = jax.device_put(jnp.asarray(padded), NamedSharding(mesh, PartitionSpec("batch")))
+        if mode != "exact-adaptive":  # as the library runs them (rotorjax._batching):
+            # each device its own program on its own lanes, so nothing in a step waits for
+            # another device. Event solves do not trace under shard_map: partitioned by jit.
+            program = jax.shard_map(run, mesh=mesh, in_specs=PartitionSpec("batch"),
+                                    out_specs=PartitionSpec("batch"), check_vma=False)  # fmt: skip
     else:
         w = jnp.asarray(padded)
     t0 = time.perf_counter()
-    compiled = jax.jit(run).lower(w).compile()
+    compiled = jax.jit(program).lower(w).compile()
     compile_s = time.perf_counter() - t0
     times = []
     for _ in range(spec["repeats"]):
