@@ -139,6 +139,19 @@ STUDY_FILES = {
 }
 
 
+def run_studies_quick(names, out: Path) -> dict:
+    """`python -m studies NAMES --quick --out OUT` in a fresh process; its summary.
+
+    Not in the test worker: each quick run compiles second-order programs (the
+    Neimark-Sacker solve of ks_design alone, about 2 minutes and 5 GB), and in a worker
+    that has already compiled hundreds of programs such a compile has been seen to run
+    for over 20 minutes at 10 GB. A fresh process also gives the memory back after."""
+    subprocess.run([sys.executable, "-m", "studies", *names, "--quick", "--out", str(out)],
+                   check=True, capture_output=True, text=True,
+                   cwd=Path(__file__).parent.parent)  # fmt: skip
+    return json.loads((out / "summary_quick.json").read_text())
+
+
 def assert_study_wrote_its_files(out, summary, name, summary_key):
     """Study `name` of a quick run into `out` wrote every file it names, and its summary."""
     for file in STUDY_FILES[name]:

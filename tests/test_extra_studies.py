@@ -9,7 +9,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from helpers import assert_run_wrote_only_its_files, assert_study_wrote_its_files
+from helpers import assert_run_wrote_only_its_files, assert_study_wrote_its_files, run_studies_quick
 
 ROOT = Path(__file__).parent.parent
 sys.path.insert(0, str(ROOT))  # studies/ is a package beside rotorjax, not installed
@@ -19,7 +19,7 @@ common = importlib.import_module("studies._common")
 @pytest.fixture(scope="module")
 def quick_run(tmp_path_factory):
     out = tmp_path_factory.mktemp("extras")
-    return out, common.run(common.EXTRAS, out=out, quick=True)
+    return out, run_studies_quick(common.EXTRAS, out)
 
 
 @pytest.mark.parametrize("name", list(common.EXTRAS))

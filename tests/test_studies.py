@@ -9,7 +9,12 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from helpers import STUDY_FILES, assert_run_wrote_only_its_files, assert_study_wrote_its_files
+from helpers import (
+    STUDY_FILES,
+    assert_run_wrote_only_its_files,
+    assert_study_wrote_its_files,
+    run_studies_quick,
+)
 
 import rotorjax as rj
 
@@ -30,7 +35,7 @@ def quick_run(tmp_path_factory):
     """The paper's figures in quick mode (the studies beyond the paper run in
     `test_extra_studies.py`, so that the two halves run on two workers)."""
     out = tmp_path_factory.mktemp("studies")
-    return out, common.run(common.FIGURES, out=out, quick=True)
+    return out, run_studies_quick(common.FIGURES, out)
 
 
 @pytest.mark.parametrize("name", list(common.FIGURES))
