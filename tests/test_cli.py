@@ -148,3 +148,37 @@ def test_an_uncreatable_cache_folder_warns_and_runs(tmp_path, capsys):
     with pytest.warns(RuntimeWarning, match="no compilation cache"):
         assert main(["--cache-dir", str(blocker / "cache"), "info", "--json"]) == 0
     assert "k_eq_N_per_m" in capsys.readouterr().out
+
+
+@pytest.mark.parametrize(
+    ("argv", "command"),
+    [(["simulate", "--omega", "1"], "simulate"), (["--cache-dir", "info", "grid", "x"], "grid"),
+     (["--no-cache", "continuation", "--start", "1"], "continuation"), (["--help"], None)],
+)  # fmt: skip
+def test_the_command_of_a_call_is_its_first_word_that_is_not_an_option(argv, command):
+    from rotorjax._cli._main import _command_in
+
+    assert _command_in(argv) == command
+
+
+def test_a_call_builds_the_continuation_options_only_when_it_continues():
+    # Its defaults come from `continuation`, whose module imports xarray (0.5 s a call).
+    import subprocess
+    import sys
+
+    code = ("import sys\nfrom rotorjax._cli import main\nmain(['info', '--json'])\n"
+            "print('xarray' in sys.modules)")  # fmt: skip
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         check=True)  # fmt: skip
+    assert out.stdout.strip().splitlines()[-1] == "False"
+    from rotorjax._cli import build_parser
+
+    continuation = build_parser("continuation")._subparsers._group_actions[0].choices
+    assert "--ds-max" in continuation["continuation"].format_help()
+    assert (
+        "--ds-max"
+        not in build_parser("info")
+        ._subparsers._group_actions[0]
+        .choices["continuation"]
+        .format_help()
+    )

@@ -197,6 +197,68 @@ def test_hermite_crossing_recovers_the_root_of_a_cubic(root, curvature, scale):
     np.testing.assert_allclose(float(theta), root, atol=1e-12)
 
 
+def _located_steps(states):
+    """One located exact step (ω = 500 rad/s, 256 a revolution) of each state, vmapped:
+    (y_new (batch, 8), crossed (batch,))."""
+    from rotorjax._contact import ExactContact
+    from rotorjax._solver import located_stepper, stack_state, unstack_state
+
+    coeffs = Coefficients.from_params(rj.RotorParams())
+    step, _ = located_stepper(coeffs, jnp.asarray(500.0), ExactContact(), 256)
+
+    def one(y):
+        y_new, _, crossed = step(jnp.asarray(0), unstack_state(y))
+        return stack_state(y_new), crossed
+
+    return jax.jit(jax.vmap(one))(jnp.asarray(states))
+
+
+def _state(z1, dz1):
+    return np.array([z1, 0, 0, 0, dz1, 0, 0, 0], dtype=float)
+
+
+DELTA0 = float(rj.RotorParams().delta0)
+FREE, CROSSING, FREE_TOO = _state(0.5 * DELTA0, 0.0), _state(DELTA0 - 1e-6, 0.5), _state(0.0, 0.1)
+
+
+def test_located_step_of_a_lane_does_not_depend_on_the_lanes_beside_it():
+    # Beside a lane that crosses the split branch runs; beside one that does not it is
+    # skipped (any_lane). The free lane must get the same bits either way.
+    with_crossing, crossed = _located_steps([FREE, CROSSING])
+    without_crossing, none_crossed = _located_steps([FREE, FREE_TOO])
+    assert crossed.tolist() == [False, True] and none_crossed.tolist() == [False, False]
+    np.testing.assert_array_equal(with_crossing[0], without_crossing[0])
+
+
+def test_located_step_splits_a_crossing_lane_at_the_contact():
+    # The crossing lane's step against the same step converged (RK4 of the exact law in
+    # 65536 substeps, which agree with 4096 to 2e-13), in units of δ0 and m/s: the split
+    # step must be far closer to it than the plain RK4 step through the kink.
+    from rotorjax._contact import ExactContact
+    from rotorjax._solver import rk4_stepper, stack_state, unstack_state
+
+    y_split = _located_steps([FREE, CROSSING])[0][1]
+    coeffs, omega = Coefficients.from_params(rj.RotorParams()), jnp.asarray(500.0)
+    plain, dt = rk4_stepper(coeffs, omega, ExactContact(), 256)
+    y_plain = stack_state(plain(jnp.asarray(0), unstack_state(jnp.asarray(CROSSING))))
+    h = dt / 65536
+
+    def substep(k, y):
+        field = lambda t, y: coefficient_field(t, y, coeffs, omega, ExactContact())  # noqa: E731
+        k1 = field(k * h, y)
+        k2 = field(k * h + h / 2, y + h / 2 * k1)
+        k3 = field(k * h + h / 2, y + h / 2 * k2)
+        k4 = field(k * h + h, y + h * k3)
+        return y + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+
+    converged = jax.jit(lambda y: jax.lax.fori_loop(0, 65536, substep, y))(jnp.asarray(CROSSING))
+    scale = np.array([DELTA0] * 4 + [1.0] * 4)
+    split_error = np.max(np.abs(np.asarray(y_split - converged)) / scale)
+    plain_error = np.max(np.abs(np.asarray(y_plain - converged)) / scale)
+    assert float(jnp.hypot(y_split[0] - y_split[2], y_split[1] - y_split[3])) > DELTA0
+    assert plain_error > 1e-6 and split_error < plain_error / 30  # here 2.8e-8 and 1.8e-6
+
+
 @pytest.fixture(scope="module")
 def full_rub_exact():
     params = FULL_ANNULAR_RUB.params

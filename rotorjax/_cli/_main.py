@@ -216,8 +216,10 @@ def _cmd_grid(args):
     emit(summary, args.json)
 
 
-def build_parser() -> argparse.ArgumentParser:
-    """The `rotorjax` argument parser."""
+def build_parser(command: str | None = None) -> argparse.ArgumentParser:
+    """The `rotorjax` argument parser. Given the `command` a call runs, the continuation
+    subcommand's options are added only if that is the command, so that other calls do not
+    import what they need."""
     from .._classify import N_LYAPUNOV
     from .._sensitivity import SENSITIVITY_DEFAULTS
 
@@ -263,7 +265,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", default="out", help="output folder (default ./out)")
     p.set_defaults(func=_cmd_bifurcation)
 
-    add_continuation_parser(sub)
+    add_continuation_parser(sub, options=command in (None, "continuation"))
     add_basins_parser(sub)
 
     p = sub.add_parser("first-rub", help="lowest speed with contact, each speed from rest")
@@ -316,12 +318,24 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _command_in(argv) -> str | None:
+    """The subcommand named in `argv`: its first word that is not an option (nor the value
+    of `--cache-dir`), or None."""
+    words = iter(argv)
+    for word in words:
+        if word == "--cache-dir":
+            next(words, None)
+        elif not word.startswith("-"):
+            return word
+    return None
+
+
 def main(argv=None) -> int:
     """The `rotorjax` command: parse `argv`, set up the compilation cache, run; returns the
     exit status (2 for bad input)."""
     from .._platform import cache_dir, use_compilation_cache
 
-    args = build_parser().parse_args(argv)
+    args = build_parser(_command_in(sys.argv[1:] if argv is None else argv)).parse_args(argv)
     try:
         use_compilation_cache(cache_dir(args.cache_dir, args.no_cache))
         args.func(args)

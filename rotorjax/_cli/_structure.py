@@ -14,10 +14,13 @@ from ._options import (
 )
 
 
-def add_continuation_parser(sub):
-    """The `continuation` subcommand."""
+def add_continuation_parser(sub, options: bool = True):
+    """The `continuation` subcommand (with `options=False`, its name and help only: its
+    defaults come from `continuation`, whose module imports xarray)."""
     p = sub.add_parser("continuation", help="a branch of periodic orbits, its stability and "
                        "special points")  # fmt: skip
+    if not options:
+        return
     add_model_options(p)
     p.add_argument("--param", default="omega",
                    help="omega, E_coating or a RotorParams field (default omega)")  # fmt: skip
