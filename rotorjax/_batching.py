@@ -2,9 +2,11 @@
 
 Each compiled call runs `chunk` points on each device: the batch of n_devices × chunk points
 is sharded along the mesh, and every device runs the same one-device program on its chunk.
-A point's result therefore does not depend on the number of devices, to the last bit, and
-one compiled program serves the whole batch (the last call is padded with its last point,
-and the padding dropped).
+One compiled program serves the whole batch: the points are spread evenly over the fewest
+calls that `chunk_size` allows, the last call padded with the last point (less than one point
+per device and call), and the padding dropped. A point's result does not depend on the
+number of devices or the chunk, to the last bit, as long as every chunk holds at least two
+points: a batch of one compiles to another program, whose last bits differ.
 """
 
 from functools import partial
@@ -14,8 +16,34 @@ import jax
 import numpy as np
 from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
-#: Points per device and call, by default.
-DEFAULT_CHUNK = 64
+#: The most points per device and call, by default: XLA's CPU loops run about 2.3× faster
+#: per point on 208 points a device than on 56 (BENCHMARKS.md).
+DEFAULT_CHUNK = 256
+
+#: The default for programs that do not shard (diffrax events, optimistix root finds): their
+#: lanes run in lockstep, each waiting for the slowest, so their batches stay smaller.
+DEFAULT_CHUNK_UNSHARDED = 64
+
+#: float64 lanes of a 512-bit vector (two 256-bit ones): chunks are a multiple of it.
+VECTOR_LANES = 8
+
+
+def chunk_layout(total: int, n_devices: int, chunk_size: int | None = None) -> tuple[int, int]:
+    """(chunk, n_calls): `total` points in the fewest calls of at most `chunk_size` (default
+    `DEFAULT_CHUNK`) points per device, spread evenly over them.
+
+    Where `chunk_size` and `total` allow, the chunk is a multiple of `VECTOR_LANES`: XLA's CPU
+    loops run about 2× slower on a batch that is not (BENCHMARKS.md), and the padding stays
+    under `VECTOR_LANES` points per device and call. It holds at least two points where
+    `chunk_size` allows: a batch of one compiles to another program, with other last bits.
+    """
+    limit = min(chunk_size or DEFAULT_CHUNK, total)
+    lanes = VECTOR_LANES if limit >= VECTOR_LANES else 1
+    limit -= limit % lanes
+    n_calls = -(-total // (n_devices * limit))
+    chunk = -(-total // (n_devices * n_calls))
+    chunk = -(-chunk // lanes) * lanes
+    return max(chunk, min(2, chunk_size or DEFAULT_CHUNK)), n_calls
 
 
 def local_mesh() -> Mesh:
@@ -50,7 +78,9 @@ def map_in_chunks(
       part of the compiled program's key), pure and traceable.
     - `shared`: a pytree used by every point (e.g. `RotorParams`), replicated.
     - `batched`: a pytree of arrays with a leading batch axis of size n.
-    - `chunk_size`: points per device and call (default `DEFAULT_CHUNK`, at most n).
+    - `chunk_size`: the most points per device and call (default `DEFAULT_CHUNK`, or
+      `DEFAULT_CHUNK_UNSHARDED` without `shard`); the points are spread evenly over the
+      calls (`chunk_layout`).
     - `progress`: a callable given the number of points finished after each call, or None.
     - `shard`: shard over the devices. Programs with diffrax events or optimistix root
       finds inside do not trace under `jax.shard_map` (JAX 0.10: equinox's closure
@@ -62,10 +92,10 @@ def map_in_chunks(
     """
     leaves = jax.tree_util.tree_leaves(batched)
     total = int(leaves[0].shape[0])
-    chunk = min(chunk_size or DEFAULT_CHUNK, total)
     mesh = local_mesh() if shard else Mesh(np.array(jax.local_devices()[:1]), ("batch",))
+    default = DEFAULT_CHUNK if shard else DEFAULT_CHUNK_UNSHARDED
+    chunk, n_calls = chunk_layout(total, mesh.size, chunk_size or default)
     per_call = mesh.size * chunk
-    n_calls = -(-total // per_call)
     index = np.minimum(np.arange(n_calls * per_call), total - 1)  # pad with the last point
     host = jax.tree_util.tree_map(np.asarray, batched)
     sharding = NamedSharding(mesh, PartitionSpec("batch"))

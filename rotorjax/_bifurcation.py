@@ -163,9 +163,10 @@ def bifurcation(
     - `ics`: a number of starting states (`initial_states`, scaled by `params.delta0`) or
       an array of them, shape (n_ics, 8) (m, m/s).
     - `continuation`: None (every point from its starting state, vmapped over
-      values × ics, `batch_size` points per device and call (default 64) over every local
-      device, with a progress bar if `progress` is True, or `progress(n)` called with the
-      number of points finished after each call if it is a callable), or `"up"` /
+      values × ics, at most `batch_size` points per device and call (default 256, 64 for
+      event-located solves) over every local device, with a progress bar if `progress`
+      is True, or `progress(n)` called with the number of points finished after each call
+      if it is a callable), or `"up"` /
       `"down"`: the sweep in that order, each point from the previous end state.
     - `converge`: instead of `n_transient`, run the transient in chunks of `chunk`
       revolutions until the stroboscopic map repeats (period ≤ 8) or `max_transient`
@@ -235,7 +236,8 @@ def bifurcation(
 
 
 def _run_batches(params, parameter, values, y0s, omega, settings, batch_size, progress):
-    """The independent points in chunks of `batch_size` per device, over every device."""
+    """The independent points in chunks of at most `batch_size` per device, over every
+    device."""
     bar, report = None, progress if callable(progress) else None
     if progress and report is None:
         from tqdm.auto import tqdm

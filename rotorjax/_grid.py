@@ -90,8 +90,8 @@ def grid(
       or any numeric `RotorParams` field.
     - `keep`: what to keep besides the diagnostics: `"poincare"` (dims …, revolution,
       state) and `"ys"` (…, sample, state, with `ts`).
-    - `chunk_size`: points per device and compiled call (default 64). The results do not
-      depend on the number of devices.
+    - `chunk_size`: the most points per device and compiled call (default 256, 64 for
+      event-located solves). The results do not depend on the number of devices.
     - `**solver`: `SolverConfig` settings, with its defaults.
 
     **Returns:** an `xarray.Dataset` with one dimension per axis, in the given order: the

@@ -54,7 +54,8 @@ def sensitivity_map(
     - `response`, `wrt`, `n_transient`, `n_record`, `steps_per_rev`, `epsilon`, `width`,
       `rtol`, `atol`, `max_steps`: as `sensitivity`.
     - `period`: the orbit's revolutions, the same at every point.
-    - `chunk_size`: points per device and call (default 64), over every local device.
+    - `chunk_size`: the most points per device and call (default 64), over every local
+      device.
 
     **Returns:** an `xarray.Dataset` with one dimension per axis: `value`, `d_<name>` and
     `dlog_<name>` for each name in `wrt`, `converged`, `max_multiplier`, `stable` and

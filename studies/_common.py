@@ -35,7 +35,7 @@ def diagram_settings(quick: bool, omega_min=100.0, omega_max=900.0, n_full=401) 
             values=np.linspace(omega_min, omega_max, 6), n_transient=20, n_record=8,
             samples_per_rev=128, n_lyapunov=10, batch_size=None,
         )  # fmt: skip
-    return dict(values=np.linspace(omega_min, omega_max, n_full), batch_size=32)
+    return dict(values=np.linspace(omega_min, omega_max, n_full))
 
 
 def first_rub_settings(quick: bool) -> dict:

@@ -7,11 +7,14 @@ import subprocess
 import sys
 from pathlib import Path
 
+import hypothesis
+import hypothesis.strategies as st
 import jax
 import pytest
 from helpers import run_on_host_devices
 
 import rotorjax as rj
+from rotorjax._batching import DEFAULT_CHUNK, VECTOR_LANES, chunk_layout
 from rotorjax._platform import (
     cache_dir,
     cpu_has_avx512,
@@ -22,27 +25,31 @@ from rotorjax._platform import (
 
 #: Results of `bifurcation` (sharded fixed steps, exponents included), `grid` (sharded), an
 #: adaptive smooth `bifurcation` (sharded) and an event-located exact one (chunks on one
-#: device), as hex floats.
+#: device), as hex floats. The first two split their points into chunks of other sizes on
+#: one and two devices (`CHUNKS`).
 SCRIPT = """
 import json, sys
 import jax, numpy as np
 import rotorjax as rj
 hexes = lambda a: [float(v).hex() for v in np.asarray(a).ravel()]
 ds = rj.bifurcation(rj.RotorParams(), np.linspace(100, 200, 5), n_transient=10, n_record=4,
-                    samples_per_rev=64, n_lyapunov=5, batch_size=2)
+                    samples_per_rev=64, n_lyapunov=5, batch_size=5)
 smooth = rj.grid(rj.RotorParams(), {"omega": [120.0, 140.0, 160.0], "k_s": [2e7, 3e7]},
-                 n_transient=5, n_record=2, samples_per_rev=64, chunk_size=2)
+                 n_transient=5, n_record=2, samples_per_rev=64)
 adaptive = rj.bifurcation(rj.RotorParams(), [150.0, 300.0, 400.0], adaptive=True, n_transient=2,
                           n_record=2, samples_per_rev=16, steps_per_rev=64, batch_size=1,
                           n_lyapunov=3, max_steps=20000)
 exact = rj.bifurcation(rj.RotorParams(), [150.0, 300.0, 400.0], contact="exact", n_transient=2,
-                       n_record=2, samples_per_rev=64, batch_size=1, n_lyapunov=3)
+                       n_record=2, samples_per_rev=64, batch_size=1, lyapunov=False)
 print(json.dumps({"devices": len(jax.devices()),
                   "bifurcation": hexes(ds.poincare) + hexes(ds.lyapunov) + hexes(ds.motion),
                   "grid": hexes(smooth.poincare) + hexes(smooth.max_penetration),
                   "adaptive_bifurcation": hexes(adaptive.poincare) + hexes(adaptive.status),
                   "exact_bifurcation": hexes(exact.poincare) + hexes(exact.status)}))
 """
+
+#: (points, chunk_size) of SCRIPT's `bifurcation` and `grid`.
+CHUNKS = {"bifurcation": (5, 5), "grid": (6, None)}
 
 
 def _run(devices):
@@ -72,6 +79,33 @@ def test_every_contact_mode_runs_in_bifurcation(one_and_two):
 def test_results_do_not_depend_on_the_number_of_devices(one_and_two, result):
     one, two = one_and_two
     assert one[result] == two[result]  # to the last bit
+
+
+@pytest.mark.parametrize("result", list(CHUNKS))
+def test_the_device_comparison_splits_into_other_chunks(result):
+    # So that the comparison above also finds any dependence on the chunk's size.
+    total, chunk_size = CHUNKS[result]
+    chunks = [chunk_layout(total, n, chunk_size)[0] for n in (1, 2)]
+    assert chunks[0] != chunks[1]
+
+
+@hypothesis.settings(deadline=None, max_examples=300)
+@hypothesis.given(
+    total=st.integers(1, 5000),
+    n_devices=st.integers(1, 8),
+    chunk_size=st.none() | st.integers(1, 600),
+)
+def test_chunk_layout_covers_every_point_in_the_fewest_calls(total, n_devices, chunk_size):
+    chunk, n_calls = chunk_layout(total, n_devices, chunk_size)
+    limit = min(chunk_size or DEFAULT_CHUNK, total)
+    lanes = VECTOR_LANES if limit >= VECTOR_LANES else 1
+    usable = limit - limit % lanes  # the largest chunk allowed
+    assert n_calls * n_devices * chunk >= total  # every point
+    assert (n_calls - 1) * n_devices * usable < total  # no fewer calls would do
+    assert chunk <= max(usable, 2) and chunk >= min(2, chunk_size or DEFAULT_CHUNK)
+    if lanes > 1:
+        assert chunk % VECTOR_LANES == 0
+        assert n_calls * n_devices * chunk - total < n_calls * n_devices * VECTOR_LANES
 
 
 def test_host_device_count_follows_the_variable():

@@ -125,7 +125,8 @@ def basins(
       `"aperiodic"`.
     - `frequency_atol`: whirl frequency ratios (multiples of ω) within this are equal, >= 0.
     - `radius_rtol`: mean radii within this relative difference are equal, >= 0.
-    - `chunk_size`: starts per device and call (default 64), vmapped, over every device.
+    - `chunk_size`: the most starts per device and call (default 256, 64 for event-located
+      solves), vmapped, over every device.
 
     **Returns:** an `xarray.Dataset`.
 

@@ -261,7 +261,12 @@ def build_parser(command: str | None = None) -> argparse.ArgumentParser:
     p.add_argument("--no-lyapunov", action="store_true", help="skip exponents and motion types")
     p.add_argument("--n-lyapunov", type=int, default=N_LYAPUNOV,
                    help="revolutions for the exponent")  # fmt: skip
-    p.add_argument("--batch-size", type=int, default=32, help="points per compiled batch")
+    p.add_argument(
+        "--batch-size",
+        type=int,
+        default=None,
+        help="the most points per device and compiled batch (default: the library's)",
+    )
     p.add_argument("--out", default="out", help="output folder (default ./out)")
     p.set_defaults(func=_cmd_bifurcation)
 
