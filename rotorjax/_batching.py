@@ -16,8 +16,8 @@ import jax
 import numpy as np
 from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
-#: The most points per device and call, by default: XLA's CPU loops run about 2.3× faster
-#: per point on 208 points a device than on 56 (BENCHMARKS.md).
+#: The most points per device and call, by default: XLA's CPU loops ran 1.6–2.8× faster a
+#: point on 208 points a device than on 56 (BENCHMARKS.md).
 DEFAULT_CHUNK = 256
 
 #: The default for programs that do not shard (diffrax events, optimistix root finds): their
@@ -33,8 +33,8 @@ def chunk_layout(total: int, n_devices: int, chunk_size: int | None = None) -> t
     `DEFAULT_CHUNK`) points per device, spread evenly over them.
 
     Where `chunk_size` and `total` allow, the chunk is a multiple of `VECTOR_LANES`: XLA's CPU
-    loops run about 2× slower on a batch that is not (BENCHMARKS.md), and the padding stays
-    under `VECTOR_LANES` points per device and call. It holds at least two points where
+    loops ran 1.3–2× slower a point on 201 points a device than on 200 (BENCHMARKS.md), and
+    the padding stays under `VECTOR_LANES` points per device and call. It holds at least two points where
     `chunk_size` allows: a batch of one compiles to another program, with other last bits.
     """
     limit = min(chunk_size or DEFAULT_CHUNK, total)
