@@ -34,8 +34,9 @@ def chunk_layout(total: int, n_devices: int, chunk_size: int | None = None) -> t
 
     Where `chunk_size` and `total` allow, the chunk is a multiple of `VECTOR_LANES`: XLA's CPU
     loops ran 1.3–2× slower a point on 201 points a device than on 200 (BENCHMARKS.md), and
-    the padding stays under `VECTOR_LANES` points per device and call. It holds at least two points where
-    `chunk_size` allows: a batch of one compiles to another program, with other last bits.
+    the padding stays under `VECTOR_LANES` points per device and call. It holds at least two
+    points where `chunk_size` allows: a batch of one compiles to another program, with other
+    last bits.
     """
     limit = min(chunk_size or DEFAULT_CHUNK, total)
     lanes = VECTOR_LANES if limit >= VECTOR_LANES else 1
