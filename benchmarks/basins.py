@@ -67,7 +67,8 @@ def main(argv=None):
     parser.add_argument("--n-record", type=int, default=W9["n_record"])
     parser.add_argument("--samples-per-rev", type=int, default=32, help="for the features")
     parser.add_argument("--lyapunov", action="store_true", help="with exponents")
-    parser.add_argument("--chunk-size", type=int, default=64, help="starts per device and call")
+    parser.add_argument("--chunk-size", type=int, default=256,
+                        help="the most starts per device and call")  # fmt: skip
     parser.add_argument("--devices", type=int, default=2, help="forced host devices")
     parser.add_argument("--no-reference", action="store_true", help="skip the W9 reference")
     parser.add_argument("--out", default="benchmarks/results/basins.json")
