@@ -3,7 +3,8 @@
 One device, 208 lanes (the README main job's chunk), the smooth RK4 revolution map of
 Table 1 at 256 steps: the warm time a revolution of the plain map and of its `jax.jvp`
 (what `classify` pushes for the exponent), and, from the compiled program, the fusions and
-the fused operations in the loop's body (a proxy for the work XLA emits per step).
+the fused operations in the loop's body (a proxy for the work XLA emits per step; a
+branch's own computations are not counted).
 """
 
 import json
@@ -37,22 +38,25 @@ def main():
     omegas = jnp.linspace(100.0, 900.0, LANES)
     y0 = jnp.full((LANES, 8), 1e-4)
 
-    def plain(omega, y):
+    # `params` is an argument, as in the library's programs: closed over, it would be a
+    # constant, and XLA would fold what depends on it alone.
+    def plain(params, omega, y):
         return smooth_revolution_map(params, omega, STEPS, 1e-6)(y)
 
-    def tangent(omega, y):
+    def tangent(params, omega, y):
         return jax.jvp(smooth_revolution_map(params, omega, STEPS, 1e-6), (y,), (jnp.ones(8),))
 
     rows = {}
     for name, one_rev in (("plain", plain), ("tangent", tangent)):
-        compiled = jax.jit(jax.vmap(one_rev)).lower(omegas, y0).compile()
+        batched = jax.vmap(one_rev, in_axes=(None, 0, 0))
+        compiled = jax.jit(batched).lower(params, omegas, y0).compile()
         fusions, ops = _loop_body_counts(compiled.as_text())
-        jax.block_until_ready(compiled(omegas, y0))
+        jax.block_until_ready(compiled(params, omegas, y0))
         times = []
         for _ in range(3):
             start = time.perf_counter()
             for _ in range(N_REV):
-                out = compiled(omegas, y0)
+                out = compiled(params, omegas, y0)
             jax.block_until_ready(out)
             times.append((time.perf_counter() - start) / N_REV)
         rows[name] = {"ms_per_rev": round(1e3 * min(times), 2), "fusions": fusions,
