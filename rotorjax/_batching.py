@@ -3,8 +3,9 @@
 Each compiled call runs `chunk` points on each device: the batch of n_devices × chunk points
 is sharded along the mesh, and every device runs the same one-device program on its chunk.
 One compiled program serves the whole batch: the points are spread evenly over the fewest
-calls that `chunk_size` allows, the last call padded with the last point (less than one point
-per device and call), and the padding dropped. A point's result does not depend on the
+calls that `chunk_size` allows, in chunks that fill the CPU's vectors (`chunk_layout`), the
+last call padded with the last point (fewer than `VECTOR_LANES` points per device and call),
+and the padding dropped. A point's result does not depend on the
 number of devices or the chunk, to the last bit, as long as every chunk holds at least two
 points: a batch of one compiles to another program, whose last bits differ.
 """

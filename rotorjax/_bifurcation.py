@@ -166,8 +166,8 @@ def bifurcation(
       values × ics, at most `batch_size` points per device and call (default 256, 64 for
       event-located solves) over every local device, with a progress bar if `progress`
       is True, or `progress(n)` called with the number of points finished after each call
-      if it is a callable), or `"up"` /
-      `"down"`: the sweep in that order, each point from the previous end state.
+      if it is a callable), or `"up"` / `"down"`: the sweep in that order, each point
+      from the previous end state.
     - `converge`: instead of `n_transient`, run the transient in chunks of `chunk`
       revolutions until the stroboscopic map repeats (period ≤ 8) or `max_transient`
       revolutions are reached (checked after each chunk).
