@@ -5,9 +5,9 @@ is sharded along the mesh, and every device runs the same one-device program on 
 One compiled program serves the whole batch: the points are spread evenly over the fewest
 calls that `chunk_size` allows, in chunks that fill the CPU's vectors (`chunk_layout`), the
 last call padded with the last point (fewer than `VECTOR_LANES` points per device and call),
-and the padding dropped. A point's result does not depend on the
-number of devices or the chunk, to the last bit, as long as every chunk holds at least two
-points: a batch of one compiles to another program, whose last bits differ.
+and the padding dropped. A point's result does not depend on the number of devices or the
+chunk, to the last bit, as long as every chunk holds at least two points: a batch of one
+compiles to another program, whose last bits differ.
 """
 
 from functools import partial

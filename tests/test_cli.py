@@ -173,12 +173,9 @@ def test_a_call_builds_the_continuation_options_only_when_it_continues():
     assert out.stdout.strip().splitlines()[-1] == "False"
     from rotorjax._cli import build_parser
 
-    continuation = build_parser("continuation")._subparsers._group_actions[0].choices
-    assert "--ds-max" in continuation["continuation"].format_help()
-    assert (
-        "--ds-max"
-        not in build_parser("info")
-        ._subparsers._group_actions[0]
-        .choices["continuation"]
-        .format_help()
-    )
+    def continuation_help(command):
+        subcommands = build_parser(command)._subparsers._group_actions[0].choices
+        return subcommands["continuation"].format_help()
+
+    assert "--ds-max" in continuation_help("continuation")
+    assert "--ds-max" not in continuation_help("info")

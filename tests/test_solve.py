@@ -1,5 +1,7 @@
 """The simulation engine: accuracy against analytic and reference solutions, modes, vmap, grad."""
 
+import functools
+
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -197,9 +199,8 @@ def test_hermite_crossing_recovers_the_root_of_a_cubic(root, curvature, scale):
     np.testing.assert_allclose(float(theta), root, atol=1e-12)
 
 
-def _located_steps(states):
-    """One located exact step (ω = 500 rad/s, 256 a revolution) of each state, vmapped:
-    (y_new (batch, 8), crossed (batch,))."""
+@functools.cache
+def _located_step_program():
     from rotorjax._contact import ExactContact
     from rotorjax._solver import located_stepper, stack_state, unstack_state
 
@@ -210,7 +211,13 @@ def _located_steps(states):
         y_new, _, crossed = step(jnp.asarray(0), unstack_state(y))
         return stack_state(y_new), crossed
 
-    return jax.jit(jax.vmap(one))(jnp.asarray(states))
+    return jax.jit(jax.vmap(one))
+
+
+def _located_steps(states):
+    """One located exact step (ω = 500 rad/s, 256 a revolution) of each state, vmapped:
+    (y_new (batch, 8), crossed (batch,)); one compiled program for every call."""
+    return _located_step_program()(jnp.asarray(states))
 
 
 def _state(z1, dz1):
