@@ -21,6 +21,23 @@ import pytest
 
 import rotorjax as rj
 
+#: The slowest test files from a clean machine (cold compilation cache), slowest first,
+#: from `pytest --durations=0` summed per file. They start first, so that the two workers
+#: finish together: xdist's own order (most tests first) left the quick studies' 400 s
+#: subprocess for last, with the other worker idle.
+SLOWEST_FIRST = (
+    "test_extra_studies.py", "test_continuation.py", "test_sensitivity.py", "test_seeds.py",
+    "test_devices.py", "test_solve.py", "test_studies.py", "test_compile.py",
+    "test_notebooks.py", "test_analysis.py",
+)  # fmt: skip
+
+
+def pytest_collection_modifyitems(items):
+    """Run the files in `SLOWEST_FIRST` order, then the rest as collected (a stable sort:
+    each file keeps its own order)."""
+    rank = {name: i for i, name in enumerate(SLOWEST_FIRST)}
+    items.sort(key=lambda item: rank.get(item.path.name, len(rank)))
+
 
 @pytest.fixture(scope="session")
 def params():
