@@ -24,11 +24,11 @@ import rotorjax as rj
 #: The slowest test files from a clean machine (cold compilation cache), slowest first,
 #: from `pytest --durations=0` summed per file. They start first, so that the two workers
 #: finish together: xdist's own order (most tests first) left the quick studies' 400 s
-#: subprocess for last.
+#: subprocess for last, with the other worker idle.
 SLOWEST_FIRST = (
-    "test_studies.py", "test_continuation.py", "test_sensitivity.py", "test_seeds.py",
-    "test_devices.py", "test_solve.py", "test_compile.py", "test_notebooks.py",
-    "test_analysis.py",
+    "test_extra_studies.py", "test_continuation.py", "test_sensitivity.py", "test_seeds.py",
+    "test_devices.py", "test_solve.py", "test_studies.py", "test_compile.py",
+    "test_notebooks.py", "test_analysis.py",
 )  # fmt: skip
 
 

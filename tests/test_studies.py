@@ -1,6 +1,5 @@
-"""The studies (`python -m studies`): every study, the paper's figures and those beyond it,
-runs in quick mode and writes its files; the command line; the paper's quantitative claims;
-the design study's derivatives; the friction laws where the slip never nears reversal."""
+"""The paper studies (`python -m studies`): every study runs in quick mode and writes its files;
+the command line; the paper's quantitative claims."""
 
 import importlib
 import json
@@ -24,7 +23,6 @@ sys.path.insert(0, str(ROOT))  # studies/ is a package beside rotorjax, not inst
 common = importlib.import_module("studies._common")
 
 FILES = STUDY_FILES
-STUDIES = common.FIGURES + common.EXTRAS
 
 
 def test_the_registry_names_every_study():
@@ -34,24 +32,22 @@ def test_the_registry_names_every_study():
 
 @pytest.fixture(scope="module")
 def quick_run(tmp_path_factory):
-    """Every study in quick mode, in one process: the studies beyond the paper reuse the
-    figures' compiled programs (the friction study's paper-law diagrams and branch are
-    Fig. 9's)."""
+    """The paper's figures in quick mode (the studies beyond the paper run in
+    `test_extra_studies.py`, so that the two halves run on two workers)."""
     out = tmp_path_factory.mktemp("studies")
-    return out, run_studies_quick(STUDIES, out)
+    return out, run_studies_quick(common.FIGURES, out)
 
 
-@pytest.mark.parametrize("name", list(STUDIES))
+@pytest.mark.parametrize("name", list(common.FIGURES))
 def test_study_runs_quick_and_writes_its_files(quick_run, name):
     assert_study_wrote_its_files(*quick_run, name, common.summary_key)
 
 
 def test_the_summary_holds_every_study(quick_run):
     out, summary = quick_run
-    assert_run_wrote_only_its_files(out, summary, STUDIES)
-    # The figures' keys are those of the former `rotorjax reproduce`: "fig6", "fig8" …
-    # "fig15"; the other studies' are their names.
-    keys = ["fig6", *(f"fig{n}" for n in range(8, 16)), *common.EXTRAS]
+    assert_run_wrote_only_its_files(out, summary, common.FIGURES)
+    # The keys are those of the former `rotorjax reproduce`: "fig6", "fig8" … "fig15".
+    keys = ["fig6", *(f"fig{n}" for n in range(8, 16))]
     assert sorted(summary) == sorted(keys)
 
 
@@ -156,36 +152,3 @@ def test_penetration_deeper_with_stiffer_support(loaded_first_rub):
 def test_rub_form_at_first_rub(beta, omega, paper, ours):
     sol = rj.simulate(rj.RotorParams(beta=beta), omega, **FIRST_RUB)
     assert rj.rub_form(sol) == ours
-
-
-def test_ks_design_slope_is_the_central_difference_of_the_relocated_ends(quick_run):
-    # dW/d ln k_s by the implicit function theorem on the Neimark–Sacker point's defining
-    # system, against central differences of the point solved again at k_s (1 ± 1e-3).
-    check = quick_run[1]["ks_design"]["slope_check"]
-    assert check["ift"] == pytest.approx(check["central_fd"], rel=1e-5)
-    assert check["ift"] < 0  # a stiffer support moves the restabilising NS up: W shrinks
-
-
-def test_ks_design_ns_curve_meets_the_branch_continued_at_another_k_s(quick_run):
-    # The two-parameter Neimark–Sacker curve against an independent one-parameter branch
-    # at k_s = 10 MN/m, whose NS point is located on its own test function. The curve is
-    # read at 10 MN/m by a quadratic through its three nearest points (error ~ h³).
-    result = json.loads((quick_run[0] / "ks_design.json").read_text())
-    curve, scan = result["ns_curve"], {row["k_s"]: row for row in result["scan"]}
-    assert curve["reached_stop"]
-    k_s, omega = np.asarray(curve["k_s"]), np.asarray(curve["omega"])
-    nearest = np.argsort(np.abs(k_s - 10e6))[:3]
-    on_curve = np.polyval(np.polyfit(k_s[nearest] / 1e6, omega[nearest], 2), 10.0)
-    ends = zip(scan[10e6]["ends"], scan[10e6]["end_types"], strict=True)
-    on_branch = [omega for omega, kind in ends if kind == "neimark_sacker"]
-    assert on_curve == pytest.approx(on_branch[0], rel=1e-6)
-
-
-@pytest.mark.parametrize("beta", ["0", "0.5"])
-def test_friction_laws_agree_where_the_slip_never_nears_reversal(quick_run, beta):
-    # Table 1's disc (R1 = 0.3 m): the slip stays near R1 ω, so the slip law is the
-    # paper's up to (w/v_s)²/2 ≈ 1e-8 of the friction force.
-    fig9 = quick_run[1]["friction"][f"fig09/beta={beta}"]
-    assert min(fig9["min_slip_ratio"].values()) > 0.5
-    assert fig9["same_motion_share"] == fig9["same_rub_form_share"] == 1.0
-    assert fig9["max_strobe_difference_m"] < 1e-6
