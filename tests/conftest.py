@@ -22,9 +22,9 @@ import pytest
 import rotorjax as rj
 
 #: The slowest test files from a clean machine (cold compilation cache), slowest first,
-#: from `pytest --durations=0` summed per file. They start first, so that the two workers
-#: finish together: xdist's own order (most tests first) left the quick studies' 400 s
-#: subprocess for last, with the other worker idle.
+#: from `pytest --durations=0` summed per file. They start first, so that no long file is
+#: left for last: xdist's own order (most tests first) started the extra studies' 400 s
+#: quick run 16.5 minutes into a cold run.
 SLOWEST_FIRST = (
     "test_extra_studies.py", "test_continuation.py", "test_sensitivity.py", "test_seeds.py",
     "test_devices.py", "test_solve.py", "test_studies.py", "test_compile.py",
