@@ -382,9 +382,50 @@ def coulomb_force_components(
     The single division matters for speed: XLA's CPU fusion re-evaluates an elementwise
     chain (the contact law) inside every consumer, but not past an expensive op like this.
     """
-    normal_per_delta = _per_unit_distance(dz, dy)(normal)
+    return coulomb_components(dz, dy, _per_unit_distance(dz, dy)(normal), mu, slip_sign)
+
+
+def coulomb_components(dz, dy, normal_per_delta, mu, slip_sign=1.0):
+    """`coulomb_force_components` from F_N/δ (N/m), already divided."""
     mu = jnp.asarray(mu) if isinstance(slip_sign, float) else jnp.asarray(mu) * slip_sign
     return _components(dz, dy, normal_per_delta, mu * normal_per_delta)
+
+
+def normal_force_per_distance(law, dz, dy, delta0):
+    """(F_N, F_N/δ) (N, N/m) at the relative displacement (dz, dy) (m): the law `law` at
+    p = δ − δ0, and its quotient by δ (0 at δ = 0).
+
+    Its derivative is written out so that the tangent, like the value, ends in one
+    division by δ: XLA's CPU fusion then evaluates the law's tangent chain once, not in
+    every consumer (see `coulomb_force_components`).
+    """
+    return _normal_force_per_distance(law, dz, dy, delta0)
+
+
+@jax.custom_jvp
+def _normal_force_per_distance(law, dz, dy, delta0):
+    delta = relative_distance(dz, dy)
+    normal = law(delta - delta0)
+    return normal, _per_unit_distance(dz, dy)(normal)
+
+
+@_normal_force_per_distance.defjvp
+def _normal_force_per_distance_jvp(primals, tangents):
+    law, dz, dy, delta0 = primals
+    d_law, d_dz, d_dy, d_delta0 = tangents
+    r2 = dz * dz + dy * dy
+    positive = r2 > 0
+    safe_r2 = jnp.where(positive, r2, 1.0)
+    delta = jnp.where(positive, jnp.sqrt(safe_r2), 0.0)
+    safe_delta = jnp.where(positive, delta, 1.0)
+    d_delta = jnp.where(positive, (dz * d_dz + dy * d_dy) / safe_delta, 0.0)
+    normal, d_normal = jax.jvp(
+        lambda law, p: law(p), (law, delta - delta0), (d_law, d_delta - d_delta0)
+    )
+    per_delta = jnp.where(positive, normal / safe_delta, 0.0)
+    # d(F/δ) = (dF − (F/δ) dδ)/δ: one division ends the tangent's chain.
+    d_per_delta = jnp.where(positive, (d_normal - per_delta * d_delta) / safe_delta, 0.0)
+    return (normal, per_delta), (d_normal, d_per_delta)
 
 
 def _per_unit_distance(dz, dy):

@@ -10,7 +10,8 @@ from jaxtyping import Array, ArrayLike, Float
 from ._contact import (
     AbstractContact,
     ContactLaw,
-    coulomb_force_components,
+    coulomb_components,
+    normal_force_per_distance,
     relative_distance,
 )
 from ._friction import slip_sign, slip_speed
@@ -94,14 +95,14 @@ def rub_forces(
     """
     dz, dy = y[0] - y[2], y[1] - y[3]
     law = contact_law(coeffs, contact)
-    normal = law(relative_distance(dz, dy) - coeffs.delta0)
+    normal, per_delta = normal_force_per_distance(law, dz, dy, coeffs.delta0)
     if coeffs.friction == "paper":
-        return normal, *coulomb_force_components(dz, dy, normal, coeffs.mu)
+        return normal, *coulomb_components(dz, dy, per_delta, coeffs.mu)
     if omega is None:
         raise ValueError("rub_forces needs omega (rad/s) for friction='slip'")
     v_s = slip_speed(dz, dy, y[4] - y[6], y[5] - y[7], coeffs.R1, omega)
     sign = slip_sign(v_s, coeffs.slip_width, smooth=law.widths is not None)
-    return normal, *coulomb_force_components(dz, dy, normal, coeffs.mu, sign)
+    return normal, *coulomb_components(dz, dy, per_delta, coeffs.mu, sign)
 
 
 def field_components(

@@ -254,3 +254,77 @@ def test_coulomb_components_equal_general_components_with_tangential_mu_normal(d
 def test_vectorizable_cube_root_matches_numpy(x):
     got = float(rj._contact._cbrt_positive(jnp.asarray(x)))
     np.testing.assert_allclose(got, np.cbrt(x), rtol=1e-14)
+
+
+# --- F_N/δ and its written derivative ------------------------------------------------------
+
+CLEARANCE = 2.5e-3  # δ0 of Table 1 (m)
+
+
+def _per_distance(x, epsilon, written):
+    """(F_N, F_N/δ) at x = (dz, dy, k_h): by the library (its derivative written by hand)
+    or composed of the law and the division (its derivative JAX's own)."""
+    dz, dy, k_h = x
+    law = rj._contact.ContactLaw.build(k_h, K_C, epsilon=epsilon)
+    if written:
+        return rj._contact.normal_force_per_distance(law, dz, dy, CLEARANCE)
+    normal = law(rj._contact.relative_distance(dz, dy) - CLEARANCE)
+    return normal, rj._contact._per_unit_distance(dz, dy)(normal)
+
+
+@jax.jit
+def _per_distance_jvps(x, dx, epsilon):
+    """The JVPs of `_per_distance`, written and composed, for the smoothed and exact laws."""
+    return [
+        jax.jvp(lambda x: _per_distance(x, eps, written), (x,), (dx,))[1]
+        for eps in (epsilon, None)
+        for written in (True, False)
+    ]
+
+
+@jax.jit
+def _per_distance_hessians(x, epsilon):
+    """The Hessian of F_N/δ over (dz, dy, k_h), written and composed, smoothed law."""
+    return [
+        jax.hessian(lambda x: _per_distance(x, epsilon, written)[1])(x) for written in (True, False)
+    ]
+
+
+def _contact_point(penetration, angle, E):
+    delta = CLEARANCE + penetration
+    return jnp.array([delta * np.cos(angle), delta * np.sin(angle), k_h_at(E)])
+
+
+contact_points = dict(
+    penetration=st.floats(-2e-6, 1e-3), angle=st.floats(0, 2 * np.pi), E=coating_moduli
+)
+
+
+@settings(max_examples=200, deadline=None)
+@given(**contact_points, tangent=st.lists(st.floats(-1, 1), min_size=3, max_size=3),
+       eps=st.floats(1e-8, 1e-5))  # fmt: skip
+def test_written_derivative_of_force_per_distance_equals_autodiff(
+    penetration, angle, E, tangent, eps
+):
+    x = _contact_point(penetration, angle, E)
+    dx = jnp.asarray(tangent) * jnp.array([1.0, 1.0, 0.1 * x[2]])  # k_h relative to its size
+    smooth_written, smooth_composed, exact_written, exact_composed = _per_distance_jvps(x, dx, eps)
+    for got, expected in ((smooth_written, smooth_composed), (exact_written, exact_composed)):
+        for g, e in zip(got, expected, strict=True):
+            # A sum of a few products, rounded in another order.
+            np.testing.assert_allclose(g, e, rtol=1e-12, atol=1e-13 * float(jnp.abs(e)) + 1e-300)
+
+
+@settings(max_examples=50, deadline=None)
+@given(**contact_points)
+def test_written_second_derivative_of_force_per_distance_equals_autodiff(penetration, angle, E):
+    written, composed = _per_distance_hessians(_contact_point(penetration, angle, E), 1e-6)
+    scale = jnp.abs(composed).max()
+    np.testing.assert_allclose(written, composed, rtol=1e-11, atol=1e-13 * float(scale))
+
+
+def test_force_per_distance_and_its_derivative_vanish_at_zero_distance():
+    x, dx = jnp.array([0.0, 0.0, k_h_at(10e9)]), jnp.array([1.0, -1.0, 1e8])
+    law = lambda x: _per_distance(x, 1e-6, True)  # noqa: E731
+    (normal, per_delta), (d_normal, d_per_delta) = jax.jvp(law, (x,), (dx,))
+    assert (normal, per_delta, d_normal, d_per_delta) == (0.0, 0.0, 0.0, 0.0)
