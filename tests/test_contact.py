@@ -1,3 +1,5 @@
+import functools
+
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -276,7 +278,7 @@ def _per_distance(x, epsilon, written):
 def _per_distance_jvps(x, dx, epsilon):
     """The JVPs of `_per_distance`, written and composed, for the smoothed and exact laws."""
     return [
-        jax.jvp(lambda x: _per_distance(x, eps, written), (x,), (dx,))[1]
+        jax.jvp(functools.partial(_per_distance, epsilon=eps, written=written), (x,), (dx,))[1]
         for eps in (epsilon, None)
         for written in (True, False)
     ]
@@ -286,7 +288,8 @@ def _per_distance_jvps(x, dx, epsilon):
 def _per_distance_hessians(x, epsilon):
     """The Hessian of F_N/δ over (dz, dy, k_h), written and composed, smoothed law."""
     return [
-        jax.hessian(lambda x: _per_distance(x, epsilon, written)[1])(x) for written in (True, False)
+        jax.hessian(lambda x, w=written: _per_distance(x, epsilon, w)[1])(x)
+        for written in (True, False)
     ]
 
 
