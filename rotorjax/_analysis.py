@@ -6,7 +6,6 @@ import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
-import optimistix as optx
 from jaxtyping import Array, ArrayLike, Bool, Complex, Float, Int
 
 from ._classify import N_LYAPUNOV
@@ -222,6 +221,8 @@ class PeriodicOrbit(eqx.Module):
 
 @eqx.filter_jit
 def _find_periodic_orbit(params, omega, y_seed, cfg, contact, period, rtol, atol, max_steps):
+    import optimistix as optx  # here, so that the exponents alone do not import it
+
     strobe_map = revolution_map(map_scheme(contact, cfg.epsilon), params, omega, cfg.steps,
                                 cfg, n_rev=period)  # fmt: skip
 

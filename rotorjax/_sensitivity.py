@@ -16,9 +16,7 @@ from collections.abc import Sequence
 import equinox as eqx
 import jax
 import jax.numpy as jnp
-import lineax as lx
 import numpy as np
-import optimistix as optx
 from jaxtyping import Array, ArrayLike, Bool, Float
 
 from ._analysis import lyapunov_exponent
@@ -237,6 +235,10 @@ def _periodic_point(params, omega, y_seed, opts: _Options):
     dy*/dθ = (I − M)⁻¹ ∂P/∂θ with the monodromy M = ∂P/∂y, one forward-mode Jacobian of P
     in (y, θ); then dR/dθ = ∂R/∂y dy*/dθ + ∂R/∂θ by forward mode over the orbit.
     """
+    # Imported here, so that the CLI's parser (it reads SENSITIVITY_DEFAULTS) does not.
+    import lineax as lx
+    import optimistix as optx
+
     theta0 = jnp.stack([_get(params, n) for n in opts.wrt])
 
     def strobe(y, theta):

@@ -2,11 +2,9 @@
 
 import dataclasses
 
-import diffrax
 import equinox as eqx
 import jax.numpy as jnp
 import numpy as np
-import optimistix as optx
 from jaxtyping import Array, Bool, Float, Int
 
 from . import _limits
@@ -39,6 +37,8 @@ def status_name(status):
 
 def status_from_diffrax(result) -> Int[Array, ""]:
     """The status code of a `diffrax.RESULTS` value (an event counts as success)."""
+    import diffrax  # here, so that fixed-step solves never import it
+
     R = diffrax.RESULTS
     code = jnp.asarray(STEP_FAILED)
     for results, status in (
@@ -54,6 +54,8 @@ def status_from_diffrax(result) -> Int[Array, ""]:
 
 def status_from_optimistix(result) -> Int[Array, ""]:
     """`SUCCESS`, or `NEWTON_FAILED` for any other `optimistix.RESULTS` value."""
+    import optimistix as optx
+
     return jnp.where(result == optx.RESULTS.successful, SUCCESS, NEWTON_FAILED)
 
 

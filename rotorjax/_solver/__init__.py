@@ -1,7 +1,6 @@
 """The solver family: one scheme per file, chosen from a `SolverConfig` in one table."""
 
 from .._contact import SmoothContact
-from ._adaptive import AdaptiveSmooth as AdaptiveSmooth
 from ._base import AbstractScheme as AbstractScheme
 from ._base import Record as Record
 from ._base import Stats as Stats
@@ -15,7 +14,6 @@ from ._config import ContactMode as ContactMode
 from ._config import SolverConfig as SolverConfig
 from ._config import check_setting_names as check_setting_names
 from ._config import solver_config as solver_config
-from ._events import EventExact as EventExact
 from ._located import LocatedExact as LocatedExact
 from ._located import hermite_crossing as hermite_crossing
 from ._located import located_stepper as located_stepper
@@ -29,18 +27,45 @@ from ._rk4 import small_angle_cos_sin as small_angle_cos_sin
 from ._rk4 import stack_state as stack_state
 from ._rk4 import unstack_state as unstack_state
 
+
+def __getattr__(name: str):
+    """The adaptive schemes, imported on first use: they need diffrax, which fixed-step
+    solves (and so every default CLI call) never import."""
+    if name == "AdaptiveSmooth":
+        from ._adaptive import AdaptiveSmooth
+
+        return AdaptiveSmooth
+    if name == "EventExact":
+        from ._events import EventExact
+
+        return EventExact
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
+def _adaptive_smooth(cfg):
+    from ._adaptive import AdaptiveSmooth
+
+    return AdaptiveSmooth(SmoothContact(cfg.epsilon))
+
+
+def _event_exact():
+    from ._events import EventExact
+
+    return EventExact()
+
+
 #: (contact, adaptive) → the scheme that solves it, built from the config.
 _SCHEMES = {
     ("smooth", False): lambda cfg: FixedRK4(SmoothContact(cfg.epsilon)),
-    ("smooth", True): lambda cfg: AdaptiveSmooth(SmoothContact(cfg.epsilon)),
+    ("smooth", True): _adaptive_smooth,
     ("exact", False): lambda cfg: LocatedExact(),
-    ("exact", True): lambda cfg: EventExact(),
+    ("exact", True): lambda cfg: _event_exact(),
     ("paper", False): lambda cfg: PaperRK4(),
     ("smooth_then_exact", False): lambda cfg: TransientThenRecord(
         FixedRK4(SmoothContact(cfg.epsilon)), LocatedExact()
     ),
     ("smooth_then_exact", True): lambda cfg: TransientThenRecord(
-        FixedRK4(SmoothContact(cfg.epsilon)), EventExact()
+        FixedRK4(SmoothContact(cfg.epsilon)), _event_exact()
     ),
 }
 
