@@ -391,6 +391,7 @@ def coulomb_components(dz, dy, normal_per_delta, mu, slip_sign=1.0):
     return _components(dz, dy, normal_per_delta, mu * normal_per_delta)
 
 
+@jax.custom_jvp
 def normal_force_per_distance(law, dz, dy, delta0):
     """(F_N, F_N/δ) (N, N/m) at the relative displacement (dz, dy) (m): the law `law` at
     p = δ − δ0, and its quotient by δ (0 at δ = 0).
@@ -399,17 +400,12 @@ def normal_force_per_distance(law, dz, dy, delta0):
     division by δ: XLA's CPU fusion then evaluates the law's tangent chain once, not in
     every consumer (see `coulomb_force_components`).
     """
-    return _normal_force_per_distance(law, dz, dy, delta0)
-
-
-@jax.custom_jvp
-def _normal_force_per_distance(law, dz, dy, delta0):
     delta = relative_distance(dz, dy)
     normal = law(delta - delta0)
     return normal, _per_unit_distance(dz, dy)(normal)
 
 
-@_normal_force_per_distance.defjvp
+@normal_force_per_distance.defjvp
 def _normal_force_per_distance_jvp(primals, tangents):
     law, dz, dy, delta0 = primals
     d_law, d_dz, d_dy, d_delta0 = tangents

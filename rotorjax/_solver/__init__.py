@@ -48,7 +48,7 @@ def _adaptive_smooth(cfg):
     return AdaptiveSmooth(SmoothContact(cfg.epsilon))
 
 
-def _event_exact():
+def _event_exact(cfg):
     from ._events import EventExact
 
     return EventExact()
@@ -59,13 +59,13 @@ _SCHEMES = {
     ("smooth", False): lambda cfg: FixedRK4(SmoothContact(cfg.epsilon)),
     ("smooth", True): _adaptive_smooth,
     ("exact", False): lambda cfg: LocatedExact(),
-    ("exact", True): lambda cfg: _event_exact(),
+    ("exact", True): _event_exact,
     ("paper", False): lambda cfg: PaperRK4(),
     ("smooth_then_exact", False): lambda cfg: TransientThenRecord(
         FixedRK4(SmoothContact(cfg.epsilon)), LocatedExact()
     ),
     ("smooth_then_exact", True): lambda cfg: TransientThenRecord(
-        FixedRK4(SmoothContact(cfg.epsilon)), _event_exact()
+        FixedRK4(SmoothContact(cfg.epsilon)), _event_exact(cfg)
     ),
 }
 
