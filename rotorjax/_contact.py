@@ -373,20 +373,20 @@ def contact_force_components(
     return _components(dz, dy, per_delta(normal), per_delta(tangential))
 
 
-def coulomb_force_components(
-    dz: ArrayLike, dy: ArrayLike, normal: ArrayLike, mu: ArrayLike, slip_sign: ArrayLike = 1.0
+def coulomb_components(
+    dz: ArrayLike,
+    dy: ArrayLike,
+    normal_per_delta: ArrayLike,
+    mu: ArrayLike,
+    slip_sign: ArrayLike = 1.0,
 ) -> tuple[Float[Array, "..."], Float[Array, "..."]]:
     """`contact_force_components` with F_T = μ F_N sgn(v_s) (Eq. 24–25; `slip_sign` = 1 is
-    the paper's law), dividing F_N by δ once.
+    the paper's law), from F_N/δ (N/m; `normal_force_per_distance`).
 
-    The single division matters for speed: XLA's CPU fusion re-evaluates an elementwise
-    chain (the contact law) inside every consumer, but not past an expensive op like this.
+    Building both components from the one quotient matters for speed: XLA's CPU fusion
+    re-evaluates an elementwise chain (the contact law) inside every consumer, but not past
+    an expensive op like that division.
     """
-    return coulomb_components(dz, dy, _per_unit_distance(dz, dy)(normal), mu, slip_sign)
-
-
-def coulomb_components(dz, dy, normal_per_delta, mu, slip_sign=1.0):
-    """`coulomb_force_components` from F_N/δ (N/m), already divided."""
     mu = jnp.asarray(mu) if isinstance(slip_sign, float) else jnp.asarray(mu) * slip_sign
     return _components(dz, dy, normal_per_delta, mu * normal_per_delta)
 
@@ -398,7 +398,7 @@ def normal_force_per_distance(law, dz, dy, delta0):
 
     Its derivative is written out so that the tangent, like the value, ends in one
     division by δ: XLA's CPU fusion then evaluates the law's tangent chain once, not in
-    every consumer (see `coulomb_force_components`).
+    every consumer (see `coulomb_components`).
     """
     delta = relative_distance(dz, dy)
     normal = law(delta - delta0)

@@ -246,7 +246,8 @@ def test_smooth_contact_validates_epsilon():
 )  # fmt: skip
 def test_coulomb_components_equal_general_components_with_tangential_mu_normal(dz, dy, normal, mu):
     expected = eq.contact_force_components(dz, dy, normal, mu * normal)
-    got = rj._contact.coulomb_force_components(dz, dy, normal, mu)
+    per_delta = rj._contact._per_unit_distance(dz, dy)(normal)
+    got = rj._contact.coulomb_components(dz, dy, per_delta, mu)
     # Each component is a difference of terms of size F_N, rounded in a different order.
     np.testing.assert_allclose(got, expected, rtol=1e-14, atol=4e-16 * normal)
 
