@@ -15,7 +15,7 @@ from ._classify import MAX_PERIOD, N_LYAPUNOV, classify, lyapunov_scheme_name, s
 from ._grid import check_axes
 from ._limits import flag_variables, limit_attrs, violations
 from ._params import RotorParams, with_field
-from ._simulate import run_simulation
+from ._simulate import run_simulation, strobe_config
 from ._solver import SOLVER_DEFAULTS, SolverConfig, solver_config
 from ._variables import AXIS_UNITS, attrs
 from ._vector_field import STATE_NAMES
@@ -59,7 +59,7 @@ class _Settings(eqx.Module):
 
 def _analyse_point(params, omega, y0, s: _Settings):
     """One point: transient (fixed, or until the stroboscopic map settles), record, classify."""
-    cfg = s.cfg
+    cfg = strobe_config(s.cfg)
     if s.converge:
         window = 2 * MAX_PERIOD + 1
         chunk_cfg = dataclasses.replace(cfg, n_transient=s.chunk, n_record=1)
@@ -82,7 +82,7 @@ def _analyse_point(params, omega, y0, s: _Settings):
     else:
         sol = run_simulation(params, omega, y0, cfg)
         used = jnp.asarray(cfg.n_transient)
-    classes = classify(sol, params, cfg, lyapunov=s.lyapunov, n_lyapunov=s.n_lyapunov)
+    classes = classify(sol, params, s.cfg, lyapunov=s.lyapunov, n_lyapunov=s.n_lyapunov)
     out = dict(
         poincare=sol.poincare,
         y_final=sol.y_final,

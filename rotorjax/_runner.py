@@ -20,7 +20,7 @@ from ._batching import can_shard
 from ._classify import classify
 from ._grid import set_fields
 from ._limits import UNCHECKED, mask_attrs, violations
-from ._simulate import run_simulation
+from ._simulate import run_simulation, strobe_config
 from ._study import IC_AXIS, GridStudy
 from ._variables import attrs
 
@@ -54,7 +54,7 @@ VARIABLES["violations"] = ("diagnostics", (), {**mask_attrs(), "missing": UNCHEC
 def _point(params, omega, y0, values, *, names, cfg, outputs, n_lyapunov):
     """One grid point: simulate, then the requested diagnostics and classes."""
     params = set_fields(params, names, values)
-    sol = run_simulation(params, omega, y0, cfg)
+    sol = run_simulation(params, omega, y0, strobe_config(cfg))
     classes = classify(sol, params, cfg, lyapunov="lyapunov" in outputs, n_lyapunov=n_lyapunov)
     out = {
         "status": sol.status,

@@ -1,5 +1,7 @@
 """`simulate`: one trajectory of Eq. (26) by the scheme its `SolverConfig` names."""
 
+import dataclasses
+
 import equinox as eqx
 import jax
 import jax.numpy as jnp
@@ -25,7 +27,9 @@ def run_simulation(params: RotorParams, omega, y0, cfg: SolverConfig) -> Solutio
     start, window = scheme.run(coeffs, omega, y0, cfg)
     stats = window.stats
     normal = scheme.normal_force_law(coeffs)(stats.max_p)
-    finite = jnp.all(jnp.isfinite(window.ys))
+    # The end state too: a state that turns non-finite stays so, and the samples alone miss
+    # what happens after the last of them.
+    finite = jnp.all(jnp.isfinite(window.ys)) & jnp.all(jnp.isfinite(window.y_final))
     status = jnp.where(finite | (stats.status != SUCCESS), stats.status, NONFINITE)
     return Solution(
         omega=jnp.asarray(omega, dtype=float),
@@ -47,6 +51,16 @@ def run_simulation(params: RotorParams, omega, y0, cfg: SolverConfig) -> Solutio
 
 
 _simulate = eqx.filter_jit(run_simulation)
+
+
+def strobe_config(cfg: SolverConfig) -> SolverConfig:
+    """`cfg`, resolved, recording one sample a revolution where that leaves the solve and
+    its statistics unchanged: fixed steps, at the same `steps_per_rev` (an adaptive solve
+    stops at every sample, so there the samples set the steps). For callers that keep only
+    the stroboscopic samples: the recorded window then takes 1/`samples_per_rev` of the
+    memory."""
+    cfg = cfg.resolved()  # steps_per_rev fixed before samples_per_rev changes
+    return cfg if cfg.is_adaptive else dataclasses.replace(cfg, samples_per_rev=1)
 
 
 def min_steps_per_rev(params: RotorParams, omega: ArrayLike) -> int:

@@ -208,6 +208,18 @@ def test_bifurcation_values_equal_single_runs(small_diagram):
         np.testing.assert_allclose(ds.strobe[i, 0], sol.poincare[:, 1], rtol=1e-9, atol=1e-15)
 
 
+def test_bifurcation_diagnostics_equal_single_runs_at_every_sample(small_diagram):
+    # The diagram records one sample a revolution on fixed steps (`_strobe_config`); the
+    # single run records QUICK's 64, and its statistics must be the same.
+    omegas, ds = small_diagram
+    for i in (0, 19):
+        sol = rj.simulate(rj.RotorParams(), omegas[i], **QUICK)
+        for name in ("max_penetration", "max_deflection", "contact_fraction"):
+            np.testing.assert_allclose(ds[name][i, 0], getattr(sol, name), rtol=1e-9, atol=1e-15)
+        assert int(ds.n_contact_changes[i, 0]) == int(sol.n_contact_changes)
+        np.testing.assert_allclose(ds.y_final[i, 0], sol.y_final, rtol=1e-9, atol=1e-15)
+
+
 def test_sweep_up_continues_from_the_previous_end_state():
     params, omegas = rj.RotorParams(), [130.0, 140.0]
     ds = rj.bifurcation(params, omegas, continuation="up", lyapunov=False, **QUICK)
