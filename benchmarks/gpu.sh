@@ -9,7 +9,7 @@
 # machines reach no registry, and their image already holds JAX with its CUDA plugin, diffrax,
 # equinox, optimistix, lineax, optax, xarray, matplotlib, numba and SciPy (the device
 # library's KINDS.md), but not zarr or h5netcdf: `bash benchmarks/gpu_wheels.sh` here fetches
-# those into .whl/ (about 10 MB), and a run that carries .whl installs them below. rotorjax
+# those into .whl/ (about 2 MB), and a run that carries .whl installs them below. rotorjax
 # itself is read from this tree (PYTHONPATH), so nothing needs installing there.
 set -euo pipefail
 cd "$(dirname "$0")/.."

@@ -409,10 +409,11 @@ def normal_force_per_distance(law, dz, dy, delta0):
 def _normal_force_per_distance_jvp(primals, tangents):
     law, dz, dy, delta0 = primals
     d_law, d_dz, d_dy, d_delta0 = tangents
+    # `relative_distance` written out, so that its guard r2 > 0 serves the divisions too: a
+    # second test, δ > 0, costs about 200 fused operations a tangent step (benchmarks.tangent).
     r2 = dz * dz + dy * dy
     positive = r2 > 0
-    safe_r2 = jnp.where(positive, r2, 1.0)
-    delta = jnp.where(positive, jnp.sqrt(safe_r2), 0.0)
+    delta = jnp.where(positive, jnp.sqrt(jnp.where(positive, r2, 1.0)), 0.0)
     safe_delta = jnp.where(positive, delta, 1.0)
     d_delta = jnp.where(positive, (dz * d_dz + dy * d_dy) / safe_delta, 0.0)
     normal, d_normal = jax.jvp(

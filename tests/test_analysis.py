@@ -209,7 +209,7 @@ def test_bifurcation_values_equal_single_runs(small_diagram):
 
 
 def test_bifurcation_diagnostics_equal_single_runs_at_every_sample(small_diagram):
-    # The diagram records one sample a revolution on fixed steps (`_strobe_config`); the
+    # The diagram records one sample a revolution on fixed steps (`strobe_config`); the
     # single run records QUICK's 64, and its statistics must be the same.
     omegas, ds = small_diagram
     for i in (0, 19):
