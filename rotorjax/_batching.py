@@ -17,6 +17,8 @@ import jax
 import numpy as np
 from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
+from ._program_cache import disk_cached_jit
+
 #: The most points per device and call, by default: XLA's CPU loops ran 1.6–2.8× faster a
 #: point on 208 points a device than on 56 (BENCHMARKS.md).
 DEFAULT_CHUNK = 256
@@ -53,7 +55,7 @@ def local_mesh() -> Mesh:
     return Mesh(np.array(jax.local_devices()), ("batch",))
 
 
-@eqx.filter_jit
+@disk_cached_jit
 def _sharded_call(point, mesh, shared, batched):
     def per_device(shared, batched):
         return jax.vmap(point, in_axes=(None, 0))(shared, batched)
@@ -64,7 +66,7 @@ def _sharded_call(point, mesh, shared, batched):
     return run(shared, batched)
 
 
-@eqx.filter_jit
+@disk_cached_jit
 def _one_device_call(point, shared, batched):
     return jax.vmap(point, in_axes=(None, 0))(shared, batched)
 

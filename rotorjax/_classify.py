@@ -10,6 +10,7 @@ import numpy as np
 from jaxtyping import Array, ArrayLike, Float, Int
 
 from ._params import RotorParams
+from ._program_cache import disk_cached_jit
 from ._solution import Solution
 from ._solver import SolverConfig
 
@@ -196,7 +197,7 @@ def lyapunov_scheme_name(cfg: SolverConfig) -> str:
     return type(fixed_step_scheme(cfg)).__name__
 
 
-@eqx.filter_jit
+@disk_cached_jit
 def classify(
     sol: Solution,
     params: RotorParams,

@@ -125,10 +125,11 @@ def cache_dir(flag: str | None, disabled: bool, environ=os.environ) -> Path | No
     return Path(value) if value else default_cache_dir(environ)
 
 
-def use_compilation_cache(folder: Path | None) -> None:
-    """Point JAX's persistent compilation cache at `folder` (before anything compiles)."""
+def use_compilation_cache(folder: Path | None) -> Path | None:
+    """Point JAX's persistent compilation cache at `folder` (before anything compiles);
+    returns it, or None where there is none (no folder, or one that cannot be created)."""
     if folder is None:
-        return
+        return None
     import warnings
 
     import jax
@@ -138,7 +139,8 @@ def use_compilation_cache(folder: Path | None) -> None:
     except OSError as error:
         warnings.warn(f"no compilation cache: cannot create {str(folder)!r} ({error.strerror})",
                       RuntimeWarning, stacklevel=2)  # fmt: skip
-        return
+        return None
     jax.config.update("jax_compilation_cache_dir", str(folder))
     if "JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS" not in os.environ:  # the user's wins
         jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.5)
+    return folder

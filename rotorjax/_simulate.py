@@ -2,7 +2,6 @@
 
 import dataclasses
 
-import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -10,6 +9,7 @@ from jaxtyping import ArrayLike, Float
 
 from ._limits import UNCHECKED
 from ._params import RotorParams
+from ._program_cache import disk_cached_jit
 from ._solution import NONFINITE, SUCCESS, Solution
 from ._solver import SOLVER_DEFAULTS, ContactMode, SolverConfig, scheme_for
 from ._vector_field import Coefficients
@@ -50,7 +50,7 @@ def run_simulation(params: RotorParams, omega, y0, cfg: SolverConfig) -> Solutio
     )
 
 
-_simulate = eqx.filter_jit(run_simulation)
+_simulate = disk_cached_jit(run_simulation)
 
 
 def strobe_config(cfg: SolverConfig) -> SolverConfig:

@@ -3,6 +3,7 @@ warm start from its persistent compilation cache."""
 
 import json
 import os
+import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -15,6 +16,7 @@ from helpers import run_on_host_devices
 
 import rotorjax as rj
 from rotorjax._batching import DEFAULT_CHUNK, VECTOR_LANES, chunk_layout
+from rotorjax._cli._main import PROGRAM_FOLDER
 from rotorjax._platform import (
     cache_dir,
     cpu_has_avx512,
@@ -184,12 +186,24 @@ def test_cli_writes_its_compilation_cache_and_reads_it_on_a_second_run(tmp_path)
     env = {**os.environ, "JAX_LOG_COMPILES": "1"}
     first = subprocess.run(cmd, capture_output=True, text=True, env=env, check=True)
     written = sorted(p.name for p in cache.iterdir())
-    assert any("run_simulation" in name for name in written)
+    assert any(name.startswith("jit_run_simulation") for name in written)  # JAX's cache
+    programs = sorted(p.name for p in (cache / PROGRAM_FOLDER).iterdir())
+    assert [name.split("-")[0] for name in programs] == ["classify", "run_simulation"]
+    assert "Compiling jit(run_simulation)" in first.stderr
     assert "cache hit for 'jit_run_simulation'" not in first.stderr
+    # The second run loads its programs: it neither traces, lowers nor compiles them.
     second = subprocess.run(cmd, capture_output=True, text=True, env=env, check=True)
-    assert "cache hit for 'jit_run_simulation'" in second.stderr
+    assert "run_simulation" not in second.stderr and "classify" not in second.stderr
     assert sorted(p.name for p in cache.iterdir()) == written  # nothing new to write
-    assert json.loads(second.stdout) == json.loads(first.stdout)
+    assert sorted(p.name for p in (cache / PROGRAM_FOLDER).iterdir()) == programs
+    # Without the programs, JAX's own cache still spares the compile.
+    shutil.rmtree(cache / PROGRAM_FOLDER)
+    third = subprocess.run(cmd, capture_output=True, text=True, env=env, check=True)
+    assert "cache hit for 'jit_run_simulation'" in third.stderr
+    plain = subprocess.run([*cmd[:3], "--no-cache", *cmd[5:]], capture_output=True, text=True,
+                           check=True)  # fmt: skip
+    outputs = [json.loads(run.stdout) for run in (first, second, third, plain)]
+    assert all(out == outputs[0] for out in outputs)  # the same numbers, to the last bit
 
 
 def test_cli_without_cache_writes_nothing(tmp_path):

@@ -1,7 +1,10 @@
 """The `rotorjax` command line."""
 
 import argparse
+import atexit
 import json
+import logging
+import os
 import sys
 
 import numpy as np
@@ -323,6 +326,11 @@ def build_parser(command: str | None = None) -> argparse.ArgumentParser:
     return parser
 
 
+#: The subfolder of the compilation cache where the command line keeps its programs, so that
+#: a warm run neither traces nor lowers them (`rotorjax._program_cache`).
+PROGRAM_FOLDER = "programs"
+
+
 def _command_in(argv) -> str | None:
     """The subcommand named in `argv`: its first word that is not an option (nor the value
     of `--cache-dir`), or None."""
@@ -339,16 +347,33 @@ def main(argv=None) -> int:
     """The `rotorjax` command: parse `argv`, set up the compilation cache, run; returns the
     exit status (2 for bad input)."""
     from .._platform import cache_dir, use_compilation_cache
+    from .._program_cache import keep_programs
 
     args = build_parser(_command_in(sys.argv[1:] if argv is None else argv)).parse_args(argv)
     try:
-        use_compilation_cache(cache_dir(args.cache_dir, args.no_cache))
-        args.func(args)
+        folder = use_compilation_cache(cache_dir(args.cache_dir, args.no_cache))
+        with keep_programs(None if folder is None else folder / PROGRAM_FOLDER):
+            args.func(args)
     except ValueError as error:
         print(f"rotorjax: error: {error}", file=sys.stderr)
         return 2
     return 0
 
 
+def run() -> None:
+    """The console script and `python -m rotorjax`: `main`, then exit at once.
+
+    After the exit handlers, and with the streams and logs flushed, it skips the
+    interpreter's teardown, which takes about 0.5 s once JAX's CPU backend has run
+    (BENCHMARKS.md, session 13). An exception still ends the process as usual.
+    """
+    code = main()
+    getattr(atexit, "_run_exitfuncs", lambda: None)()
+    logging.shutdown()
+    sys.stdout.flush()
+    sys.stderr.flush()
+    os._exit(code)
+
+
 if __name__ == "__main__":
-    sys.exit(main())
+    run()

@@ -1,0 +1,312 @@
+"""Compiled programs kept on disk, so that a warm command-line run neither traces nor lowers.
+
+JAX's persistent compilation cache keeps the XLA executables, but every run still traces
+and lowers its programs first, to find them in that cache: about 2 s of the README main
+job's warm run, 1 s of one `simulate` point. `disk_cached_jit(fn)` is `eqx.filter_jit(fn)`
+that, inside `keep_programs(folder)` (the command line opens it in its compilation
+cache), writes each executable it compiles to `folder`
+(`jax.experimental.serialize_executable`), and on a later run with the same key loads and
+calls it. It is the same executable that JAX would build, so the results are the same to
+the last bit.
+
+The key is everything that decides what tracing produces: the function, the shapes,
+dtypes and shardings of its array arguments, the values of all the others, rotorjax's
+source, the versions of Python, JAX and the libraries it traces through, JAX's
+configuration and the devices. A call is traced as usual, and nothing is written, when an
+argument's value cannot be named safely: an object, class or function from outside
+rotorjax and the libraries it builds on (a user's own contact law, say), a lambda or a
+closure. Outside `keep_programs`, and inside another trace, it is `eqx.filter_jit`.
+"""
+
+import contextlib
+import contextvars
+import enum
+import functools
+import hashlib
+import inspect
+import os
+import pickle
+import platform
+import sys
+import zlib
+from pathlib import Path
+
+import equinox as eqx
+import jax
+import numpy as np
+
+_FOLDER: contextvars.ContextVar[Path | None] = contextvars.ContextVar(
+    "rotorjax_program_folder", default=None
+)
+#: Bumped when what this module writes, or how it names it, changes.
+_FORMAT = 1
+#: The libraries whose code a rotorjax program is traced through.
+_LIBRARIES = ("jax", "jaxlib", "equinox", "diffrax", "optimistix", "lineax", "numpy")
+#: Where the types, functions and objects of a nameable argument come from.
+_TRUSTED_MODULES = ("rotorjax", "builtins", *_LIBRARIES)
+#: JAX settings that change no traced program (logging, the compilation cache).
+_IGNORED_CONFIG = (
+    "jax_log_compiles", "jax_explain_cache_misses", "jax_logging_level",
+    "jax_debug_log_modules", "jax_compilation_cache_dir", "jax_enable_compilation_cache",
+    "jax_persistent_cache_min_compile_time_secs", "jax_persistent_cache_min_entry_size_bytes",
+)  # fmt: skip
+#: Environment variables that can change a traced or compiled program: XLA's flags (where
+#: rotorjax's own settings end up), equinox's and CUDA's. JAX's are in its configuration.
+_ENVIRONMENT_PREFIXES = ("XLA_", "EQX_", "CUDA_")
+#: A program's file name ends with this.
+SUFFIX = ".program"
+
+
+@contextlib.contextmanager
+def keep_programs(folder: Path | None):
+    """Within the block, `disk_cached_jit` functions keep their compiled programs in
+    `folder` and load them from there (None: they do not)."""
+    token = _FOLDER.set(folder)
+    try:
+        yield
+    finally:
+        _FOLDER.reset(token)
+
+
+def disk_cached_jit(fn):
+    """`eqx.filter_jit(fn)`, whose compiled programs `keep_programs` keeps on disk."""
+    return _DiskCachedJit(fn)
+
+
+class _Unnameable(Exception):
+    """An argument whose value cannot be named safely in a program's key."""
+
+
+class _DiskCachedJit:
+    def __init__(self, fn):
+        self._fn = fn
+        self._jitted = eqx.filter_jit(fn)
+        functools.update_wrapper(self, fn)
+
+    def __call__(self, *args, **kwargs):
+        folder = _FOLDER.get()
+        leaves, treedef = jax.tree_util.tree_flatten((args, kwargs))
+        if folder is None or any(isinstance(leaf, jax.core.Tracer) for leaf in leaves):
+            return self._jitted(*args, **kwargs)
+        try:
+            key = program_key(self._fn, leaves, treedef)
+        except _Unnameable:
+            return self._jitted(*args, **kwargs)
+        path = folder / f"{self._fn.__name__}-{key}{SUFFIX}"
+        program = _LOADED.get(path) or _load(path)
+        if program is None:  # none yet, or unreadable
+            program = self._compile_and_write(leaves, treedef, path)
+        if program is _NOT_SERIALIZABLE:  # a host callback, say: traced as usual
+            return self._jitted(*args, **kwargs)
+        _remember(path, program)
+        compiled, out_treedef, out_static = program
+        out_dynamic = iter(compiled(*[leaf for leaf in leaves if eqx.is_array(leaf)]))
+        out = [next(out_dynamic) if leaf is _DYNAMIC else leaf for leaf in out_static]
+        return jax.tree_util.tree_unflatten(out_treedef, out)
+
+    def _compile_and_write(self, leaves, treedef, path):
+        dynamic_index = [i for i, leaf in enumerate(leaves) if eqx.is_array(leaf)]
+        outputs = {}
+
+        def flat(*dynamic):
+            filled = list(leaves)
+            for i, value in zip(dynamic_index, dynamic, strict=True):
+                filled[i] = value
+            args, kwargs = jax.tree_util.tree_unflatten(treedef, filled)
+            out_leaves, out_treedef = jax.tree_util.tree_flatten(self._fn(*args, **kwargs))
+            # The output with a marker for each array, kept as an object: a pickled treedef
+            # loses the identity of equinox's sentinels.
+            marked = [_DYNAMIC if eqx.is_array(x) else x for x in out_leaves]
+            outputs["skeleton"] = jax.tree_util.tree_unflatten(out_treedef, marked)
+            return [x for x in out_leaves if eqx.is_array(x)]
+
+        flat.__name__ = self._fn.__name__  # JAX's log and its cache name the function
+        from jax.experimental.serialize_executable import serialize
+
+        # Tracing, lowering and compiling raise as `jax.jit` would; only serializing may fail.
+        compiled = jax.jit(flat).lower(*[leaves[i] for i in dynamic_index]).compile()
+        out_static, out_treedef = jax.tree_util.tree_flatten(outputs["skeleton"])
+        try:
+            devices = [d.id for d in compiled.runtime_executable().local_devices()]
+            blob = pickle.dumps((serialize(compiled), devices, outputs["skeleton"]))
+        except Exception:  # e.g. a host callback: later processes trace it as usual
+            blob = pickle.dumps(None)
+        _write(path, zlib.compress(blob))
+        return compiled, out_treedef, out_static  # this process uses it either way
+
+
+class _Dynamic:
+    """Marks an output leaf that the compiled program returns."""
+
+    def __reduce__(self):
+        return "_DYNAMIC"
+
+
+_DYNAMIC = _Dynamic()
+_NOT_SERIALIZABLE = "not serializable"
+
+
+def _write(path: Path, blob: bytes) -> None:
+    """Write `blob` to `path` atomically; a folder that cannot be written is skipped."""
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        partial_path = path.with_name(f"{path.name}.{os.getpid()}.partial")
+        partial_path.write_bytes(blob)
+        os.replace(partial_path, path)
+    except OSError:
+        pass
+
+
+#: The programs this process has loaded or compiled, by path, the most recent last.
+_LOADED: dict[Path, tuple] = {}
+_MOST_LOADED = 32
+
+
+def _remember(path: Path, program) -> None:
+    _LOADED.pop(path, None)
+    _LOADED[path] = program
+    while len(_LOADED) > _MOST_LOADED:
+        _LOADED.pop(next(iter(_LOADED)))
+
+
+def _load(path: Path):
+    """(compiled, out_treedef, out_static) of the program in `path`: the executable, and the
+    structure and static leaves of its output (`_DYNAMIC` where the executable returns an
+    array); `_NOT_SERIALIZABLE` if the program was found not to be; None if there is none
+    or it cannot be read."""
+    try:
+        entry = pickle.loads(zlib.decompress(path.read_bytes()))
+        if entry is None:
+            return _NOT_SERIALIZABLE
+        (executable, in_tree, out_tree), device_ids, skeleton = entry
+        from jax.experimental.serialize_executable import deserialize_and_load
+
+        devices = {d.id: d for d in jax.local_devices()}
+        execution_devices = [devices[i] for i in device_ids]
+        compiled = deserialize_and_load(executable, in_tree, out_tree,
+                                        execution_devices=execution_devices)  # fmt: skip
+    except Exception:  # missing, partial or stale: compiled again
+        return None
+    out_static, out_treedef = jax.tree_util.tree_flatten(skeleton)
+    return compiled, out_treedef, out_static
+
+
+# --- the key ---------------------------------------------------------------------------------
+
+
+def program_key(fn, leaves, treedef) -> str:
+    """The key of `fn` called on the flattened arguments `leaves`, `treedef`: a hex digest.
+    Raises `_Unnameable` if some argument cannot be named safely."""
+    parts = [
+        _FORMAT, _environment(), _name_function(fn), _name_treedef(treedef),
+        [_name_array(leaf) if eqx.is_array(leaf) else _name_value(leaf) for leaf in leaves],
+        sorted((k, repr(v)) for k, v in jax.config.values.items() if k not in _IGNORED_CONFIG),
+        sorted((k, v) for k, v in os.environ.items() if k.startswith(_ENVIRONMENT_PREFIXES)),
+        [(d.platform, d.device_kind, d.id, d.client.platform_version)
+         for d in jax.local_devices()],
+    ]  # fmt: skip
+    return hashlib.sha256(repr(parts).encode()).hexdigest()[:32]
+
+
+@functools.cache
+def _environment() -> tuple:
+    """Python, the libraries' versions, the CPU's model and features (the executables are
+    compiled for them) and a digest of rotorjax's source files."""
+    from importlib import metadata
+
+    versions = []
+    for name in _LIBRARIES:
+        try:
+            versions.append((name, metadata.version(name)))
+        except metadata.PackageNotFoundError:
+            versions.append((name, None))
+    source = hashlib.sha256()
+    package = Path(__file__).parent
+    for file in sorted(package.rglob("*.py")):
+        source.update(str(file.relative_to(package)).encode())
+        source.update(file.read_bytes())
+    try:
+        cpu = sorted({line for line in Path("/proc/cpuinfo").read_text().splitlines()
+                      if line.startswith(("model name", "flags"))})  # fmt: skip
+    except OSError:
+        cpu = None
+    return sys.version, platform.machine(), cpu, tuple(versions), source.hexdigest()
+
+
+def _name_array(leaf):
+    weak = bool(getattr(leaf, "weak_type", False))
+    sharding = getattr(leaf, "sharding", None)
+    return ("array", type(leaf).__name__, tuple(leaf.shape), str(leaf.dtype), weak,
+            None if sharding is None else _name_sharding(sharding))  # fmt: skip
+
+
+def _name_sharding(sharding):
+    if isinstance(sharding, jax.sharding.NamedSharding):
+        return ("named", _name_mesh(sharding.mesh), str(sharding.spec))
+    if isinstance(sharding, jax.sharding.SingleDeviceSharding):
+        return ("single", sorted(d.id for d in sharding.device_set))
+    raise _Unnameable(type(sharding))
+
+
+def _name_mesh(mesh):
+    return ("mesh", tuple(mesh.axis_names), tuple(mesh.devices.shape),
+            tuple(int(d.id) for d in mesh.devices.flat))  # fmt: skip
+
+
+def _name_treedef(treedef):
+    """The structure, with every node's type and auxiliary data (equinox: static fields)."""
+    data = treedef.node_data()
+    if data is None:
+        return "*"
+    node_type, aux = data
+    return (_name_type(node_type), _name_value(aux),
+            [_name_treedef(child) for child in treedef.children()])  # fmt: skip
+
+
+def _trusted(module: str | None) -> bool:
+    return module is not None and module.split(".")[0] in _TRUSTED_MODULES
+
+
+def _name_type(kind):
+    if not _trusted(kind.__module__) or "<" in kind.__qualname__:
+        raise _Unnameable(kind)
+    return f"{kind.__module__}.{kind.__qualname__}"
+
+
+def _name_function(fn):
+    if isinstance(fn, functools.partial):
+        return ("partial", _name_function(fn.func), _name_value(fn.args),
+                _name_value(fn.keywords))  # fmt: skip
+    if isinstance(fn, _DiskCachedJit):
+        fn = fn._fn
+    qualname = getattr(fn, "__qualname__", "<unknown>")
+    closure = getattr(fn, "__closure__", None)
+    if not _trusted(getattr(fn, "__module__", None)) or "<" in qualname or closure:
+        raise _Unnameable(fn)
+    return f"{fn.__module__}.{qualname}"
+
+
+def _name_value(value):
+    """A name for a static value, the same in every process; `_Unnameable` if there is none."""
+    if value is None or isinstance(value, bool | int | float | complex | str | bytes):
+        return (type(value).__name__, repr(value))
+    if isinstance(value, tuple | list):
+        return (type(value).__name__, [_name_value(v) for v in value])
+    if isinstance(value, dict):
+        return ("dict", sorted((repr(k), _name_value(v)) for k, v in value.items()))
+    if isinstance(value, np.generic | np.dtype):
+        return (type(value).__name__, repr(value))
+    if isinstance(value, enum.Enum):
+        return (_name_type(type(value)), value.name)
+    if isinstance(value, type):
+        return ("type", _name_type(value))
+    if isinstance(value, jax.sharding.Mesh):
+        return _name_mesh(value)
+    if isinstance(value, functools.partial | _DiskCachedJit) or inspect.isroutine(value):
+        return ("function", _name_function(value))
+    if isinstance(value, eqx.Module):  # a Module as a static value: named by its fields
+        return (_name_type(type(value)),
+                [(f, _name_value(v)) for f, v in sorted(vars(value).items())])  # fmt: skip
+    if type(value).__module__.startswith("equinox.") and not getattr(value, "__dict__", None):
+        return ("marker", _name_type(type(value)))  # equinox's sentinels, e.g. `Missing`
+    raise _Unnameable(type(value))

@@ -1,0 +1,153 @@
+"""The command line's programs kept on disk (`rotorjax._program_cache`): the same bits as
+`eqx.filter_jit`, loaded instead of traced, one per key, and nothing kept that cannot be
+named safely."""
+
+import pickle
+import subprocess
+import sys
+import zlib
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+from helpers import CompileLog
+
+import rotorjax as rj
+from rotorjax import _program_cache
+from rotorjax._contact import normal_force
+from rotorjax._program_cache import disk_cached_jit, keep_programs, program_key
+
+#: A cheap rotorjax function (a trusted module, no closure), kept on disk.
+cached_force = disk_cached_jit(normal_force)
+PENETRATION = jnp.linspace(-1e-6, 3e-5, 7)
+K_H, K_C = jnp.asarray(9.27e11), jnp.asarray(1.2e8)
+
+
+@pytest.fixture
+def new_process(monkeypatch):
+    """Forget the programs this process loaded, as a new process would."""
+    monkeypatch.setattr(_program_cache, "_LOADED", {})
+
+
+def _files(folder):
+    return sorted(p.name for p in folder.iterdir()) if folder.exists() else []
+
+
+def _bits(values):
+    return [float(v).hex() for v in np.asarray(values).ravel()]
+
+
+def test_a_kept_program_is_loaded_not_traced_and_gives_the_same_bits(tmp_path, caplog, new_process):
+    expected = eqx.filter_jit(normal_force)(PENETRATION, K_H, K_C, epsilon=1e-6)
+    with keep_programs(tmp_path):
+        first = cached_force(PENETRATION, K_H, K_C, epsilon=1e-6)
+    written = _files(tmp_path)
+    assert len(written) == 1 and written[0].startswith("normal_force-")
+    _program_cache._LOADED.clear()
+    with keep_programs(tmp_path), CompileLog(caplog) as log:
+        again = cached_force(PENETRATION, K_H, K_C, epsilon=1e-6)
+    assert log.names == []  # loaded from the file: nothing traced or compiled
+    assert _files(tmp_path) == written
+    assert _bits(first) == _bits(again) == _bits(expected)
+
+
+def test_new_values_share_a_program_and_new_settings_or_shapes_do_not(tmp_path, new_process):
+    with keep_programs(tmp_path):
+        cached_force(PENETRATION, K_H, K_C, epsilon=1e-6)
+        other = cached_force(PENETRATION * 2, jnp.asarray(5e11), K_C, epsilon=1e-6)
+        assert len(_files(tmp_path)) == 1  # two floats, one program
+        cached_force(PENETRATION, K_H, K_C, epsilon=2e-6)  # a static value
+        cached_force(PENETRATION[:3], K_H, K_C, epsilon=1e-6)  # a shape
+        cached_force(PENETRATION, K_H, K_C)  # epsilon None: the exact law
+    assert len(_files(tmp_path)) == 4
+    expected = eqx.filter_jit(normal_force)(PENETRATION * 2, jnp.asarray(5e11), K_C, epsilon=1e-6)
+    assert _bits(other) == _bits(expected)
+
+
+def test_an_unreadable_program_is_compiled_and_written_again(tmp_path, new_process):
+    with keep_programs(tmp_path):
+        expected = cached_force(PENETRATION, K_H, K_C, epsilon=1e-6)
+    (path,) = tmp_path.iterdir()
+    path.write_bytes(b"not a program")
+    _program_cache._LOADED.clear()
+    with keep_programs(tmp_path):
+        again = cached_force(PENETRATION, K_H, K_C, epsilon=1e-6)
+    assert _bits(again) == _bits(expected)
+    assert _program_cache._load(path) not in (None, _program_cache._NOT_SERIALIZABLE)
+
+
+def test_a_program_with_a_host_callback_is_marked_and_traced_as_usual(tmp_path, new_process):
+    checked = disk_cached_jit(eqx.error_if)  # a runtime check: a host callback on the CPU
+    with keep_programs(tmp_path):
+        out = checked(PENETRATION, PENETRATION > 1.0, "too deep")
+    (path,) = tmp_path.iterdir()
+    assert pickle.loads(zlib.decompress(path.read_bytes())) is None  # marked: not kept
+    _program_cache._LOADED.clear()
+    with keep_programs(tmp_path):
+        again = checked(PENETRATION, PENETRATION > 1.0, "too deep")
+        with pytest.raises(Exception, match="too deep"):
+            checked(PENETRATION, PENETRATION > 0.0, "too deep").block_until_ready()
+    assert _bits(out) == _bits(again) == _bits(PENETRATION)
+
+
+def _user_law(penetration, k_h, k_c):
+    return normal_force(penetration, k_h, k_c, epsilon=1e-6)
+
+
+class _UserSetting(eqx.Module):
+    width: float = eqx.field(static=True)
+
+
+@pytest.mark.parametrize(
+    "fn", [_user_law, lambda p, k_h, k_c: normal_force(p, k_h, k_c)],
+    ids=["a user's function", "a lambda"],
+)  # fmt: skip
+def test_a_function_from_outside_rotorjax_is_traced_as_usual_and_never_kept(fn, tmp_path):
+    with keep_programs(tmp_path):
+        out = disk_cached_jit(fn)(PENETRATION, K_H, K_C)
+    assert _files(tmp_path) == []
+    assert _bits(out) == _bits(eqx.filter_jit(fn)(PENETRATION, K_H, K_C))
+
+
+def _closure(width):
+    return lambda p: normal_force(p, K_H, K_C, epsilon=width)
+
+
+@pytest.mark.parametrize(
+    "value", [_UserSetting(1e-6), _UserSetting, _user_law, _closure(1e-6), object()],
+    ids=["a user's Module", "a user's class", "a user's function", "a closure", "an object"],
+)  # fmt: skip
+def test_a_static_value_that_cannot_be_named_safely_has_no_key(value):
+    with pytest.raises(_program_cache._Unnameable):
+        program_key(normal_force, *jax.tree_util.tree_flatten(((PENETRATION, value), {})))
+
+
+KEY_SCRIPT = """
+import jax, jax.numpy as jnp
+import rotorjax as rj
+from rotorjax._contact import normal_force
+from rotorjax._program_cache import program_key
+args = ((jnp.zeros(7), jnp.asarray(1.0), jnp.asarray(2.0)), {"epsilon": 1e-6})
+print(program_key(normal_force, *jax.tree_util.tree_flatten(args)))
+"""
+
+
+def test_a_programs_key_is_the_same_in_every_process():
+    keys = [subprocess.run([sys.executable, "-c", KEY_SCRIPT], capture_output=True, text=True,
+                           check=True).stdout.strip() for _ in range(2)]  # fmt: skip
+    assert len(keys[0]) == 32 and keys[0] == keys[1]
+
+
+def test_simulate_inside_keep_programs_gives_the_same_solution(tmp_path, caplog, new_process):
+    settings = dict(n_transient=3, n_record=2, samples_per_rev=32)
+    expected = rj.simulate(rj.RotorParams(), 131.0, **settings)
+    with keep_programs(tmp_path):
+        rj.simulate(rj.RotorParams(), 130.0, **settings)
+    _program_cache._LOADED.clear()
+    with keep_programs(tmp_path), CompileLog(caplog) as log:
+        kept = rj.simulate(rj.RotorParams(), 131.0, **settings)
+    assert "jit(run_simulation)" not in log.names
+    for name in ("poincare", "ys", "y_final", "max_penetration", "n_contact_changes", "status"):
+        assert _bits(getattr(kept, name)) == _bits(getattr(expected, name)), name
