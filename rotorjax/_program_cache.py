@@ -27,6 +27,7 @@ import inspect
 import os
 import pickle
 import platform
+import re
 import sys
 import zlib
 from pathlib import Path
@@ -39,7 +40,7 @@ _FOLDER: contextvars.ContextVar[Path | None] = contextvars.ContextVar(
     "rotorjax_program_folder", default=None
 )
 #: Bumped when what this module writes, or how it names it, changes.
-_FORMAT = 1
+_FORMAT = 2
 #: The libraries whose code a rotorjax program is traced through.
 _LIBRARIES = ("jax", "jaxlib", "equinox", "diffrax", "optimistix", "lineax", "numpy")
 #: Where the types, functions and objects of a nameable argument come from.
@@ -120,19 +121,67 @@ class _DiskCachedJit:
             outputs["skeleton"] = jax.tree_util.tree_unflatten(out_treedef, marked)
             return [x for x in out_leaves if eqx.is_array(x)]
 
-        flat.__name__ = self._fn.__name__  # JAX's log and its cache name the function
+        flat.__name__ = self._fn.__name__  # JAX's log names the function
         from jax.experimental.serialize_executable import serialize
 
         # Tracing, lowering and compiling raise as `jax.jit` would; only serializing may fail.
-        compiled = jax.jit(flat).lower(*[leaves[i] for i in dynamic_index]).compile()
+        lowered = jax.jit(flat).lower(*[leaves[i] for i in dynamic_index])
+        with _fresh_compile() as fresh:
+            compiled = lowered.compile()
         out_static, out_treedef = jax.tree_util.tree_flatten(outputs["skeleton"])
-        try:
-            devices = [d.id for d in compiled.runtime_executable().local_devices()]
-            blob = pickle.dumps((serialize(compiled), devices, outputs["skeleton"]))
-        except Exception:  # e.g. a host callback: later processes trace it as usual
-            blob = pickle.dumps(None)
+        targets = _custom_call_targets(lowered)
+        blob = pickle.dumps(None)  # not kept: later processes trace it as usual
+        if fresh and all(_loadable(target) for target in targets):
+            try:
+                devices = [d.id for d in compiled.runtime_executable().local_devices()]
+                blob = pickle.dumps((serialize(compiled), devices, targets, outputs["skeleton"]))
+            except Exception:  # not serializable
+                pass
         _write(path, zlib.compress(blob))
         return compiled, out_treedef, out_static  # this process uses it either way
+
+
+@contextlib.contextmanager
+def _fresh_compile():
+    """Yields whether the compiles inside it are fresh: JAX's persistent compilation cache
+    is set aside, since an executable that JAX loaded from it serializes to one that cannot
+    run ("Function ... not found", JAX 0.10). JAX reads `jax_enable_compilation_cache` once
+    per process, so its record of that is set aside instead; where that record is not
+    there, the compile may not be fresh and the program is not kept."""
+    from jax._src import compilation_cache
+
+    state = ("_cache_checked", "_cache_used")
+    if not all(hasattr(compilation_cache, name) for name in state):
+        yield False
+        return
+    with compilation_cache._cache_initialized_mutex:
+        saved = [getattr(compilation_cache, name) for name in state]
+        compilation_cache._cache_checked, compilation_cache._cache_used = True, False
+    try:
+        yield True
+    finally:
+        with compilation_cache._cache_initialized_mutex:
+            for name, value in zip(state, saved, strict=True):
+                setattr(compilation_cache, name, value)
+
+
+#: Custom calls a loaded program may make: the partitioner's markers, and LAPACK's kernels
+#: (set up before loading). Any other (a host callback, a GPU library's kernel) may hold
+#: what only the compiling process has, and its programs are not kept.
+_MARKER_TARGETS = ("Sharding", "SPMDFullToShardShape", "SPMDShardToFullShape")
+
+
+def _loadable(target: str) -> bool:
+    return target in _MARKER_TARGETS or target.startswith("lapack_")
+
+
+def _custom_call_targets(lowered) -> list[str]:
+    """The custom calls of a lowered program, from its StableHLO text (0.05 s for the README
+    main job's program)."""
+    text = lowered.as_text()
+    names = re.findall(r"stablehlo\.custom_call @([\w.\-]+)", text)
+    names += re.findall(r'call_target_name = "([^"]+)"', text)
+    return sorted(set(names))
 
 
 class _Dynamic:
@@ -178,8 +227,14 @@ def _load(path: Path):
         entry = pickle.loads(zlib.decompress(path.read_bytes()))
         if entry is None:
             return _NOT_SERIALIZABLE
-        (executable, in_tree, out_tree), device_ids, skeleton = entry
+        (executable, in_tree, out_tree), device_ids, targets, skeleton = entry
         from jax.experimental.serialize_executable import deserialize_and_load
+
+        if any(target.startswith("lapack_") for target in targets):
+            # Tracing a LAPACK call sets up jaxlib's kernels; a loaded program does not trace.
+            from jax._src.lax.linalg import initialize_lapack
+
+            initialize_lapack()
 
         devices = {d.id: d for d in jax.local_devices()}
         execution_devices = [devices[i] for i in device_ids]

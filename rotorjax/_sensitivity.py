@@ -24,6 +24,7 @@ from ._analysis import smooth_revolution_map as _revolution_map
 from ._classify import N_LYAPUNOV, chaos_threshold, stroboscopic_period
 from ._contact import SmoothContact
 from ._params import NUMERIC_FIELDS, RotorParams, with_field
+from ._program_cache import disk_cached_jit
 from ._simulate import check_omega, check_rk4_stability, check_state
 from ._solver import SOLVER_DEFAULTS, rk4_stepper, stack_state, unstack_state
 from ._vector_field import STATE_NAMES, Coefficients, penetration
@@ -289,10 +290,11 @@ def _trajectory_point(params, omega, y0, opts: _Options):
     return r, gradient, theta0, y_final, jnp.all(jnp.isfinite(y_final))
 
 
-_periodic_jit = eqx.filter_jit(_periodic_point)
-_trajectory_jit = eqx.filter_jit(_trajectory_point)
-_stroboscopic_jit = eqx.filter_jit(_stroboscopic_points)
-_window_response_jit = eqx.filter_jit(_window_response)
+# Kept on disk by the command line (`rotorjax._program_cache`) where they can be.
+_periodic_jit = disk_cached_jit(_periodic_point)
+_trajectory_jit = disk_cached_jit(_trajectory_point)
+_stroboscopic_jit = disk_cached_jit(_stroboscopic_points)
+_window_response_jit = disk_cached_jit(_window_response)
 
 
 # --- public API ----------------------------------------------------------------------------

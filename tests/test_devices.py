@@ -178,6 +178,10 @@ def test_cache_folder_follows_flag_then_variables():
     assert cache_dir("/d", True, {}) is None
 
 
+def _tree(folder):
+    return sorted(str(p.relative_to(folder)) for p in folder.rglob("*"))
+
+
 def test_cli_writes_its_compilation_cache_and_reads_it_on_a_second_run(tmp_path):
     cache = tmp_path / "cache"
     cmd = [sys.executable, "-m", "rotorjax", "--cache-dir", str(cache), "simulate",
@@ -185,21 +189,19 @@ def test_cli_writes_its_compilation_cache_and_reads_it_on_a_second_run(tmp_path)
            "48", "--n-lyapunov", "3", "--json"]  # fmt: skip
     env = {**os.environ, "JAX_LOG_COMPILES": "1"}
     first = subprocess.run(cmd, capture_output=True, text=True, env=env, check=True)
-    written = sorted(p.name for p in cache.iterdir())
-    assert any(name.startswith("jit_run_simulation") for name in written)  # JAX's cache
+    assert "Compiling jit(run_simulation)" in first.stderr
     programs = sorted(p.name for p in (cache / PROGRAM_FOLDER).iterdir())
     assert [name.split("-")[0] for name in programs] == ["classify", "run_simulation"]
-    assert "Compiling jit(run_simulation)" in first.stderr
-    assert "cache hit for 'jit_run_simulation'" not in first.stderr
+    written = _tree(cache)
     # The second run loads its programs: it neither traces, lowers nor compiles them.
     second = subprocess.run(cmd, capture_output=True, text=True, env=env, check=True)
     assert "run_simulation" not in second.stderr and "classify" not in second.stderr
-    assert sorted(p.name for p in cache.iterdir()) == written  # nothing new to write
-    assert sorted(p.name for p in (cache / PROGRAM_FOLDER).iterdir()) == programs
-    # Without the programs, JAX's own cache still spares the compile.
+    assert _tree(cache) == written  # nothing new to write
+    # Without them, it compiles them again, under the same names (keys).
     shutil.rmtree(cache / PROGRAM_FOLDER)
     third = subprocess.run(cmd, capture_output=True, text=True, env=env, check=True)
-    assert "cache hit for 'jit_run_simulation'" in third.stderr
+    assert "Compiling jit(run_simulation)" in third.stderr
+    assert sorted(p.name for p in (cache / PROGRAM_FOLDER).iterdir()) == programs
     plain = subprocess.run([*cmd[:3], "--no-cache", *cmd[5:]], capture_output=True, text=True,
                            check=True)  # fmt: skip
     outputs = [json.loads(run.stdout) for run in (first, second, third, plain)]

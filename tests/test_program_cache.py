@@ -151,3 +151,59 @@ def test_simulate_inside_keep_programs_gives_the_same_solution(tmp_path, caplog,
     assert "jit(run_simulation)" not in log.names
     for name in ("poincare", "ys", "y_final", "max_penetration", "n_contact_changes", "status"):
         assert _bits(getattr(kept, name)) == _bits(getattr(expected, name)), name
+
+
+LAPACK_SCRIPT = """
+import sys
+from pathlib import Path
+import jax.numpy as jnp
+import rotorjax
+from rotorjax._program_cache import disk_cached_jit, keep_programs
+matrix = jnp.array([[4.0, 1.0, 0.5], [1.0, 3.0, 0.2], [0.5, 0.2, 2.0]])
+with keep_programs(Path(sys.argv[1])):
+    x = disk_cached_jit(jnp.linalg.solve)(matrix, jnp.array([1.0, 2.0, 3.0]))
+print([float(v).hex() for v in x])
+"""
+
+
+def test_a_kept_program_with_lapack_calls_runs_in_a_new_process(tmp_path):
+    # A new process that loads the program has not traced it, and so has not set up
+    # jaxlib's LAPACK kernels (it crashed before the loader did).
+    runs = [subprocess.run([sys.executable, "-c", LAPACK_SCRIPT, str(tmp_path)],
+                           capture_output=True, text=True) for _ in range(2)]  # fmt: skip
+    assert [run.returncode for run in runs] == [0, 0], runs[1].stderr[-2000:]
+    (path,) = tmp_path.iterdir()
+    assert pickle.loads(zlib.decompress(path.read_bytes())) is not None  # kept, and loaded
+    assert runs[0].stdout == runs[1].stdout
+
+
+JAX_CACHE_SCRIPT = """
+import sys
+from pathlib import Path
+import jax, jax.numpy as jnp
+import rotorjax
+from rotorjax._contact import normal_force
+from rotorjax._program_cache import disk_cached_jit, keep_programs
+jax.config.update("jax_compilation_cache_dir", sys.argv[1])
+jax.config.update("jax_persistent_cache_min_compile_time_secs", 0)
+with keep_programs(Path(sys.argv[2])):
+    force = disk_cached_jit(normal_force)(jnp.linspace(0, 3e-5, 5), 9.27e11, 1.2e8)
+print([float(v).hex() for v in force])
+"""
+
+
+def test_a_program_is_kept_from_a_fresh_compile_even_when_jaxs_cache_holds_it(tmp_path):
+    # An executable that JAX loads from its persistent cache serializes to one that cannot
+    # run: a program compiled again (its file lost) must not come from there.
+    jax_cache, programs = tmp_path / "jax", tmp_path / "programs"
+
+    def run():
+        return subprocess.run([sys.executable, "-c", JAX_CACHE_SCRIPT, str(jax_cache),
+                               str(programs)], capture_output=True, text=True)  # fmt: skip
+
+    first = run()
+    for path in programs.iterdir():
+        path.unlink()
+    runs = [first, run(), run()]  # compiled, compiled again, loaded
+    assert [r.returncode for r in runs] == [0, 0, 0], runs[-1].stderr[-2000:]
+    assert runs[0].stdout == runs[1].stdout == runs[2].stdout
