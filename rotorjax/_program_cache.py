@@ -3,19 +3,20 @@
 JAX's persistent compilation cache keeps the XLA executables, but every run still traces
 and lowers its programs first, to find them in that cache: about 2 s of the README main
 job's warm run, 1 s of one `simulate` point. `disk_cached_jit(fn)` is `eqx.filter_jit(fn)`
-that, inside `keep_programs(folder)` (the command line opens it in its compilation
-cache), writes each executable it compiles to `folder`
-(`jax.experimental.serialize_executable`), and on a later run with the same key loads and
-calls it. It is the same executable that JAX would build, so the results are the same to
-the last bit.
+that, inside `keep_programs(folder)` (the command line opens it in its cache folder),
+writes each executable it compiles to `folder` (`jax.experimental.serialize_executable`),
+and on a later run with the same key loads and calls it. It is the executable JAX would
+build, so the results are the same to the last bit.
 
-The key is everything that decides what tracing produces: the function, the shapes,
-dtypes and shardings of its array arguments, the values of all the others, rotorjax's
-source, the versions of Python, JAX and the libraries it traces through, JAX's
-configuration and the devices. A call is traced as usual, and nothing is written, when an
+The key is everything that decides the program: the function, the shapes, dtypes and
+shardings of its array arguments, the values of all the others, rotorjax's source, the
+versions of Python, JAX and the libraries it traces through, JAX's configuration, XLA's
+flags, the CPU and the devices. A call is traced as usual, and nothing is written, when an
 argument's value cannot be named safely: an object, class or function from outside
 rotorjax and the libraries it builds on (a user's own contact law, say), a lambda or a
-closure. Outside `keep_programs`, and inside another trace, it is `eqx.filter_jit`.
+closure. A program is kept only from a fresh compile, and only if a new process can run
+it: its custom calls are LAPACK's or the partitioner's (a host callback is not). Outside
+`keep_programs`, and inside another trace, it is `eqx.filter_jit`.
 """
 
 import contextlib
