@@ -52,6 +52,9 @@ _IGNORED_CONFIG = (
     "jax_debug_log_modules", "jax_compilation_cache_dir", "jax_enable_compilation_cache",
     "jax_persistent_cache_min_compile_time_secs", "jax_persistent_cache_min_entry_size_bytes",
 )  # fmt: skip
+#: JAX settings under which a call runs as `eqx.filter_jit` would: no jit, or the NaN and
+#: infinity checks (which rerun a failing program op by op).
+_AS_USUAL_CONFIG = ("jax_disable_jit", "jax_debug_nans", "jax_debug_infs")
 #: Environment variables that can change a traced or compiled program: XLA's flags (where
 #: rotorjax's own settings end up), equinox's and CUDA's. JAX's are in its configuration.
 _ENVIRONMENT_PREFIXES = ("XLA_", "EQX_", "CUDA_")
@@ -88,19 +91,20 @@ class _DiskCachedJit:
     def __call__(self, *args, **kwargs):
         folder = _FOLDER.get()
         leaves, treedef = jax.tree_util.tree_flatten((args, kwargs))
-        if folder is None or any(isinstance(leaf, jax.core.Tracer) for leaf in leaves):
+        if (folder is None or _inside_a_trace(leaves)
+                or any(jax.config.values.get(flag) for flag in _AS_USUAL_CONFIG)):  # fmt: skip
             return self._jitted(*args, **kwargs)
         try:
             key = program_key(self._fn, leaves, treedef)
         except _Unnameable:
             return self._jitted(*args, **kwargs)
-        path = folder / f"{self._fn.__name__}-{key}{SUFFIX}"
+        path = folder / f"{_function_name(self._fn)}-{key}{SUFFIX}"
         program = _LOADED.get(path) or _load(path)
         if program is None:  # none yet, or unreadable
             program = self._compile_and_write(leaves, treedef, path)
+        _remember(path, program)
         if program is _NOT_SERIALIZABLE:  # a host callback, say: traced as usual
             return self._jitted(*args, **kwargs)
-        _remember(path, program)
         compiled, out_treedef, out_static = program
         out_dynamic = iter(compiled(*[leaf for leaf in leaves if eqx.is_array(leaf)]))
         out = [next(out_dynamic) if leaf is _DYNAMIC else leaf for leaf in out_static]
@@ -122,7 +126,7 @@ class _DiskCachedJit:
             outputs["skeleton"] = jax.tree_util.tree_unflatten(out_treedef, marked)
             return [x for x in out_leaves if eqx.is_array(x)]
 
-        flat.__name__ = self._fn.__name__  # JAX's log names the function
+        flat.__name__ = _function_name(self._fn)  # JAX's log names the function
         from jax.experimental.serialize_executable import serialize
 
         # Tracing, lowering and compiling raise as `jax.jit` would; only serializing may fail.
@@ -180,9 +184,27 @@ def _custom_call_targets(lowered) -> list[str]:
     """The custom calls of a lowered program, from its StableHLO text (0.05 s for the README
     main job's program)."""
     text = lowered.as_text()
-    names = re.findall(r"stablehlo\.custom_call @([\w.\-]+)", text)
-    names += re.findall(r'call_target_name = "([^"]+)"', text)
+    calls = re.findall(r"stablehlo\.custom_call @(\S+?)\(", text)
+    calls += re.findall(r'call_target_name = "([^"]+)"', text)
+    names = [name.strip('"') for name in calls]
+    if len(names) < text.count("custom_call"):  # one not read: taken as not loadable
+        names.append("<unread>")
     return sorted(set(names))
+
+
+def _inside_a_trace(leaves) -> bool:
+    """Whether the call is part of another trace (its arguments traced, or all concrete)."""
+    if any(isinstance(leaf, jax.core.Tracer) for leaf in leaves):
+        return True
+    try:
+        from jax._src.core import trace_state_clean
+    except ImportError:  # cannot tell: only traced arguments count
+        return False
+    return not trace_state_clean()
+
+
+def _function_name(fn) -> str:
+    return getattr(fn, "__name__", None) or _function_name(getattr(fn, "func", "program"))
 
 
 class _Dynamic:
@@ -264,10 +286,18 @@ def program_key(fn, leaves, treedef) -> str:
     return hashlib.sha256(repr(parts).encode()).hexdigest()[:32]
 
 
-@functools.cache
 def _environment() -> tuple:
+    """`_ENVIRONMENT`; `_Unnameable` where the CPU could not be told (a program built for
+    another CPU could crash)."""
+    if _ENVIRONMENT[2] is None:
+        raise _Unnameable("the CPU")
+    return _ENVIRONMENT
+
+
+def _read_environment() -> tuple:
     """Python, the libraries' versions, the CPU's model and features (the executables are
-    compiled for them) and a digest of rotorjax's source files."""
+    compiled for them) and a digest of rotorjax's source files, read when this module is
+    imported (the code this process runs, not what the files hold later)."""
     from importlib import metadata
 
     versions = []
@@ -289,6 +319,9 @@ def _environment() -> tuple:
     return sys.version, platform.machine(), cpu, tuple(versions), source.hexdigest()
 
 
+_ENVIRONMENT = _read_environment()
+
+
 def _name_array(leaf):
     weak = bool(getattr(leaf, "weak_type", False))
     sharding = getattr(leaf, "sharding", None)
@@ -297,16 +330,22 @@ def _name_array(leaf):
 
 
 def _name_sharding(sharding):
+    memory = getattr(sharding, "memory_kind", None)
     if isinstance(sharding, jax.sharding.NamedSharding):
-        return ("named", _name_mesh(sharding.mesh), str(sharding.spec))
+        return ("named", _name_mesh(sharding.mesh), str(sharding.spec), memory)
     if isinstance(sharding, jax.sharding.SingleDeviceSharding):
-        return ("single", sorted(d.id for d in sharding.device_set))
+        return ("single", sorted(_name_device(d) for d in sharding.device_set), memory)
     raise _Unnameable(type(sharding))
+
+
+def _name_device(device):
+    return (device.platform, device.device_kind, int(device.id))
 
 
 def _name_mesh(mesh):
     return ("mesh", tuple(mesh.axis_names), tuple(mesh.devices.shape),
-            tuple(int(d.id) for d in mesh.devices.flat))  # fmt: skip
+            tuple(_name_device(d) for d in mesh.devices.flat),
+            repr(getattr(mesh, "axis_types", None)))  # fmt: skip
 
 
 def _name_treedef(treedef):
@@ -337,19 +376,25 @@ def _name_function(fn):
         fn = fn._fn
     qualname = getattr(fn, "__qualname__", "<unknown>")
     closure = getattr(fn, "__closure__", None)
-    if not _trusted(getattr(fn, "__module__", None)) or "<" in qualname or closure:
+    bound = getattr(fn, "__self__", None)  # a method's object (a module for builtins)
+    if (
+        not _trusted(getattr(fn, "__module__", None))
+        or "<" in qualname
+        or closure
+        or (bound is not None and not inspect.ismodule(bound))
+    ):
         raise _Unnameable(fn)
     return f"{fn.__module__}.{qualname}"
 
 
 def _name_value(value):
     """A name for a static value, the same in every process; `_Unnameable` if there is none."""
-    if value is None or isinstance(value, bool | int | float | complex | str | bytes):
+    if value is None or type(value) in (bool, int, float, complex, str, bytes):
         return (type(value).__name__, repr(value))
-    if isinstance(value, tuple | list):
+    if type(value) in (tuple, list):
         return (type(value).__name__, [_name_value(v) for v in value])
-    if isinstance(value, dict):
-        return ("dict", sorted((repr(k), _name_value(v)) for k, v in value.items()))
+    if type(value) is dict:
+        return ("dict", [(_name_value(k), _name_value(v)) for k, v in value.items()])
     if isinstance(value, np.generic | np.dtype):
         return (type(value).__name__, repr(value))
     if isinstance(value, enum.Enum):
@@ -363,6 +408,6 @@ def _name_value(value):
     if isinstance(value, eqx.Module):  # a Module as a static value: named by its fields
         return (_name_type(type(value)),
                 [(f, _name_value(v)) for f, v in sorted(vars(value).items())])  # fmt: skip
-    if type(value).__module__.startswith("equinox.") and not getattr(value, "__dict__", None):
-        return ("marker", _name_type(type(value)))  # equinox's sentinels, e.g. `Missing`
+    if type(value).__module__.startswith("equinox.") and type(value).__name__ == "_Missing":
+        return ("marker", _name_type(type(value)))  # equinox's sentinel for a missing field
     raise _Unnameable(type(value))

@@ -116,8 +116,11 @@ def _closure(width):
 
 
 @pytest.mark.parametrize(
-    "value", [_UserSetting(1e-6), _UserSetting, _user_law, _closure(1e-6), object()],
-    ids=["a user's Module", "a user's class", "a user's function", "a closure", "an object"],
+    "value",
+    [_UserSetting(1e-6), _UserSetting, _user_law, _closure(1e-6), object(),
+     np.random.default_rng(0).random],
+    ids=["a user's Module", "a user's class", "a user's function", "a closure", "an object",
+         "a bound method"],
 )  # fmt: skip
 def test_a_static_value_that_cannot_be_named_safely_has_no_key(value):
     with pytest.raises(_program_cache._Unnameable):
@@ -207,3 +210,10 @@ def test_a_program_is_kept_from_a_fresh_compile_even_when_jaxs_cache_holds_it(tm
     runs = [first, run(), run()]  # compiled, compiled again, loaded
     assert [r.returncode for r in runs] == [0, 0, 0], runs[-1].stderr[-2000:]
     assert runs[0].stdout == runs[1].stdout == runs[2].stdout
+
+
+def test_without_jit_a_call_runs_as_usual_and_keeps_nothing(tmp_path):
+    with keep_programs(tmp_path), jax.disable_jit():
+        out = cached_force(PENETRATION, K_H, K_C, epsilon=1e-6)
+    assert _files(tmp_path) == []
+    assert _bits(out) == _bits(normal_force(PENETRATION, K_H, K_C, epsilon=1e-6))
