@@ -133,7 +133,6 @@ class _DiskCachedJit:
         lowered = jax.jit(flat).lower(*[leaves[i] for i in dynamic_index])
         with _fresh_compile() as fresh:
             compiled = lowered.compile()
-        out_static, out_treedef = jax.tree_util.tree_flatten(outputs["skeleton"])
         targets = _custom_call_targets(lowered)
         blob = pickle.dumps(None)  # not kept: later processes trace it as usual
         if fresh and all(_loadable(target) for target in targets):
@@ -143,7 +142,7 @@ class _DiskCachedJit:
             except Exception:  # not serializable
                 pass
         _write(path, zlib.compress(blob))
-        return compiled, out_treedef, out_static  # this process uses it either way
+        return _program(compiled, outputs["skeleton"])  # this process uses it either way
 
 
 @contextlib.contextmanager
@@ -242,10 +241,8 @@ def _remember(path: Path, program) -> None:
 
 
 def _load(path: Path):
-    """(compiled, out_treedef, out_static) of the program in `path`: the executable, and the
-    structure and static leaves of its output (`_DYNAMIC` where the executable returns an
-    array); `_NOT_SERIALIZABLE` if the program was found not to be; None if there is none
-    or it cannot be read."""
+    """The program in `path` (`_program`); `_NOT_SERIALIZABLE` if it was found not to be;
+    None if there is none or it cannot be read."""
     try:
         entry = pickle.loads(zlib.decompress(path.read_bytes()))
         if entry is None:
@@ -265,6 +262,12 @@ def _load(path: Path):
                                         execution_devices=execution_devices)  # fmt: skip
     except Exception:  # missing, partial or stale: compiled again
         return None
+    return _program(compiled, skeleton)
+
+
+def _program(compiled, skeleton):
+    """(compiled, out_treedef, out_static): the executable, and the structure and static
+    leaves of its output (`_DYNAMIC` where the executable returns an array)."""
     out_static, out_treedef = jax.tree_util.tree_flatten(skeleton)
     return compiled, out_treedef, out_static
 
@@ -296,8 +299,9 @@ def _environment() -> tuple:
 
 def _read_environment() -> tuple:
     """Python, the libraries' versions, the CPU's model and features (the executables are
-    compiled for them) and a digest of rotorjax's source files, read when this module is
-    imported (the code this process runs, not what the files hold later)."""
+    compiled for them) and a digest of rotorjax's source files. Read when this module is
+    imported (7 ms), so that the digest is of the code this process runs, not of what the
+    files hold when a program is first kept."""
     from importlib import metadata
 
     versions = []
