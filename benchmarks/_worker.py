@@ -105,11 +105,10 @@ def _jax_impl(spec, omegas):
 
         mesh = Mesh(np.array(devices), ("batch",))
         w = jax.device_put(jnp.asarray(padded), NamedSharding(mesh, PartitionSpec("batch")))
-        if mode != "exact-adaptive":  # as the library runs them (rotorjax._batching):
-            # each device its own program on its own lanes, so nothing in a step waits for
-            # another device. Event solves do not trace under shard_map: partitioned by jit.
-            program = jax.shard_map(run, mesh=mesh, in_specs=PartitionSpec("batch"),
-                                    out_specs=PartitionSpec("batch"), check_vma=False)  # fmt: skip
+        # As the library runs them (rotorjax._batching): each device its own program on its
+        # own lanes, so nothing in a step waits for another device.
+        program = jax.shard_map(run, mesh=mesh, in_specs=PartitionSpec("batch"),
+                                out_specs=PartitionSpec("batch"), check_vma=False)  # fmt: skip
     else:
         w = jnp.asarray(padded)
     t0 = time.perf_counter()

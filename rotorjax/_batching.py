@@ -8,6 +8,11 @@ last call padded with the last point (fewer than `VECTOR_LANES` points per devic
 and the padding dropped. A point's result does not depend on the number of devices or the
 chunk, to the last bit, as long as every chunk holds at least two points: a batch of one
 compiles to another program, whose last bits differ.
+
+Lanes that run in lockstep (diffrax events: a root find that any lane's event starts runs
+on every lane, and changes the others' last bits) are chunked as on one device whatever the
+number of devices (`lockstep=True`), so that each chunk holds the same points on any number
+of devices, and their results still do not depend on it.
 """
 
 from functools import partial
@@ -23,9 +28,9 @@ from ._program_cache import disk_cached_jit
 #: point on 208 points a device than on 56 (BENCHMARKS.md).
 DEFAULT_CHUNK = 256
 
-#: The default for programs that do not shard (diffrax events, optimistix root finds): their
-#: lanes run in lockstep, each waiting for the slowest, so their batches stay smaller.
-DEFAULT_CHUNK_UNSHARDED = 64
+#: The default for programs whose lanes run in lockstep, each waiting for the slowest (diffrax
+#: events, optimistix root finds), so their batches stay smaller.
+DEFAULT_CHUNK_LOCKSTEP = 64
 
 #: float64 lanes of a 512-bit vector (two 256-bit ones): chunks are a multiple of it.
 VECTOR_LANES = 8
@@ -72,7 +77,14 @@ def _one_device_call(point, shared, batched):
 
 
 def map_in_chunks(
-    point, shared, batched, *, chunk_size: int | None = None, progress=None, shard: bool = True
+    point,
+    shared,
+    batched,
+    *,
+    chunk_size: int | None = None,
+    progress=None,
+    shard: bool = True,
+    lockstep: bool = False,
 ):
     """`vmap(point, in_axes=(None, 0))(shared, batched)`, run in chunks over every local device.
 
@@ -83,22 +95,29 @@ def map_in_chunks(
     - `shared`: a pytree used by every point (e.g. `RotorParams`), replicated.
     - `batched`: a pytree of arrays with a leading batch axis of size n.
     - `chunk_size`: the most points per device and call (default `DEFAULT_CHUNK`, or
-      `DEFAULT_CHUNK_UNSHARDED` without `shard`); the points are spread evenly over the
-      calls (`chunk_layout`).
+      `DEFAULT_CHUNK_LOCKSTEP` with `lockstep` or without `shard`); the points are spread
+      evenly over the calls (`chunk_layout`).
     - `progress`: a callable given the number of points finished after each call, or None.
-    - `shard`: shard over the devices. Programs with diffrax events or optimistix root
-      finds inside do not trace under `jax.shard_map` (JAX 0.10: equinox's closure
-      conversion rejects the per-device arguments), so their callers pass False: the chunks
-      then run one after another on the default device, with the same chunk size, so the
-      results still do not depend on the number of devices.
+    - `shard`: shard over the devices. Programs with optimistix root finds inside do not
+      trace under `jax.shard_map` (JAX 0.10: lineax's closure conversion rejects the
+      per-device arguments), so their callers pass False: the chunks then run one after
+      another on the default device.
+    - `lockstep`: the lanes of a chunk change each other's last bits (diffrax events): the
+      chunks are then those of one device, `chunk_layout(n, 1, chunk_size)`, whatever the
+      number of devices, each call running one on every device (a last call short of
+      chunks runs copies of the last point on the rest).
 
     **Returns:** the outputs as NumPy arrays with the leading batch axis n.
     """
     leaves = jax.tree_util.tree_leaves(batched)
     total = int(leaves[0].shape[0])
     mesh = local_mesh() if shard else Mesh(np.array(jax.local_devices()[:1]), ("batch",))
-    default = DEFAULT_CHUNK if shard else DEFAULT_CHUNK_UNSHARDED
-    chunk, n_calls = chunk_layout(total, mesh.size, chunk_size or default)
+    default = DEFAULT_CHUNK_LOCKSTEP if lockstep or not shard else DEFAULT_CHUNK
+    if lockstep:
+        chunk, n_chunks = chunk_layout(total, 1, chunk_size or default)
+        n_calls = -(-n_chunks // mesh.size)
+    else:
+        chunk, n_calls = chunk_layout(total, mesh.size, chunk_size or default)
     per_call = mesh.size * chunk
     index = np.minimum(np.arange(n_calls * per_call), total - 1)  # pad with the last point
     host = jax.tree_util.tree_map(np.asarray, batched)
@@ -119,10 +138,11 @@ def map_in_chunks(
     return jax.tree_util.tree_map(lambda *xs: np.concatenate(xs)[:total], *results)
 
 
-def can_shard(cfg) -> bool:
-    """Whether solves of `SolverConfig` `cfg` can run under `jax.shard_map`: every scheme
-    but the event-located exact one (its diffrax event's Newton does not trace there)."""
-    return not (cfg.is_adaptive and cfg.contact in ("exact", "smooth_then_exact"))
+def runs_in_lockstep(cfg) -> bool:
+    """Whether the lanes of a batch of `SolverConfig` `cfg`'s solves change each other's
+    last bits: the event-located exact ones (a diffrax event's root find, started by any
+    lane, moves every lane's end of step onto its interpolant)."""
+    return cfg.is_adaptive and cfg.contact in ("exact", "smooth_then_exact")
 
 
 def point_function(fn, **static):

@@ -10,7 +10,7 @@ import numpy as np
 import xarray as xr
 from jaxtyping import Array, ArrayLike, Float
 
-from ._batching import can_shard, map_in_chunks, point_function
+from ._batching import map_in_chunks, point_function, runs_in_lockstep
 from ._classify import MAX_PERIOD, N_LYAPUNOV, classify, lyapunov_scheme_name, stroboscopic_period
 from ._grid import check_axes
 from ._limits import flag_variables, limit_attrs, violations
@@ -252,7 +252,7 @@ def _run_batches(params, parameter, values, y0s, omega, settings, batch_size, pr
             (values, y0s),
             chunk_size=batch_size,
             progress=report,
-            shard=can_shard(settings.cfg),
+            lockstep=runs_in_lockstep(settings.cfg),
         )
     finally:
         if bar is not None:

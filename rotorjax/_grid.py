@@ -8,7 +8,7 @@ import numpy as np
 import xarray as xr
 from jaxtyping import ArrayLike, Float
 
-from ._batching import can_shard, map_in_chunks, point_function
+from ._batching import map_in_chunks, point_function, runs_in_lockstep
 from ._limits import flag_variables, limit_attrs, violations
 from ._params import NUMERIC_FIELDS, RotorParams, with_field
 from ._simulate import check_rk4_stability, run_simulation
@@ -109,7 +109,7 @@ def grid(
     values = tuple(m.reshape(-1) for m in mesh.values())
     point = point_function(_grid_point, names=tuple(mesh))
     sol = map_in_chunks(point, (params, cfg), (omegas, values), chunk_size=chunk_size,
-                        shard=can_shard(cfg))  # fmt: skip
+                        lockstep=runs_in_lockstep(cfg))  # fmt: skip
     at = {n: m.reshape(-1) for n, m in mesh.items()}
     mask = violations(sol.max_deflection, sol.max_penetration, sol.contact_fraction, params,
                       at=at)  # fmt: skip

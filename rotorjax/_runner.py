@@ -13,10 +13,10 @@ from functools import partial
 
 import jax
 import numpy as np
-from jax.sharding import Mesh, NamedSharding, PartitionSpec
+from jax.sharding import NamedSharding, PartitionSpec
 
 from . import _store
-from ._batching import can_shard
+from ._batching import local_mesh
 from ._classify import classify
 from ._grid import set_fields
 from ._limits import UNCHECKED, mask_attrs, violations
@@ -124,9 +124,10 @@ def run_grid_study(
       `jax.distributed.initialize`); process i runs the chunks k with k mod count = i.
 
     Each compiled call runs one chunk of `study.chunk_size` points on each of this
-    process's devices, sharded along a 1-D mesh (the last call padded); event-located
-    exact solves, which do not trace under `shard_map`, run their chunks on one device. A
-    store of other settings is refused untouched.
+    process's devices, sharded along a 1-D mesh (the last call padded). A chunk's points
+    are the study's, on any number of devices: so the event-located exact solves, whose
+    lanes run in lockstep, give the same bits too. A store of other settings is refused
+    untouched.
 
     **Returns:** a summary: chunks computed and skipped, failures by status name, wall time
     and time spent writing the store (s), and trajectories computed per second.
@@ -139,9 +140,7 @@ def run_grid_study(
     if not 0 <= index < count:
         raise ValueError(f"process index {index} is not allowed: must be in [0, {count})")
     exists = _store.check_store(store, study)
-    # Event-located solves do not trace under shard_map: they run on one device.
-    devices = jax.local_devices() if can_shard(study.config) else jax.local_devices()[:1]
-    mesh = Mesh(np.array(devices), ("batch",))
+    mesh = local_mesh()
     mine = np.arange(index, study.n_chunks, count)
     done = _store.done_mask(_store.open_group(store, writable=False)) if exists else None
     lowered = None
@@ -199,14 +198,13 @@ def _lower(study, mesh):
         n_lyapunov=study.n_lyapunov,
     )  # fmt: skip
     batched = NamedSharding(mesh, PartitionSpec("batch"))
-    per_device = partial(_batch, **static)
-    if can_shard(study.config):
-        # shard_map: each device runs the one-device program on its own chunk. (check_vma
-        # off: the solver's scans start from constants that are not marked per-device.)
-        per_device = jax.shard_map(
-            per_device, mesh=mesh, in_specs=(PartitionSpec(), *[PartitionSpec("batch")] * 3),
-            out_specs=PartitionSpec("batch"), check_vma=False,
-        )  # fmt: skip
+    # shard_map: each device runs the one-device program on its own chunk. (check_vma off:
+    # the solver's scans start from constants that are not marked per-device.)
+    per_device = jax.shard_map(
+        partial(_batch, **static), mesh=mesh,
+        in_specs=(PartitionSpec(), *[PartitionSpec("batch")] * 3),
+        out_specs=PartitionSpec("batch"), check_vma=False,
+    )  # fmt: skip
     run = jax.jit(
         per_device,
         in_shardings=(NamedSharding(mesh, PartitionSpec()), batched, batched, batched),

@@ -25,14 +25,17 @@ from rotorjax._platform import (
     vector_width,
 )
 
-#: Results of `bifurcation` (sharded fixed steps, exponents included), `grid` (sharded), an
-#: adaptive smooth `bifurcation` (sharded) and an event-located exact one (chunks on one
-#: device), as hex floats. The first two split their points into chunks of other sizes on
-#: one and two devices (`CHUNKS`).
+#: As hex floats: `bifurcation` (sharded fixed steps, exponents included), `grid` (sharded),
+#: an adaptive smooth `bifurcation` (sharded), an event-located exact one (sharded, its chunk
+#: of five lanes in lockstep) and an event-located grid study (the grid runner, sharded,
+#: chunks of two). The first two split their points into chunks of other sizes on one and
+#: two devices (`CHUNKS`); the event-located ones keep theirs.
 SCRIPT = """
-import json, sys
-import jax, numpy as np
+import json, sys, tempfile
+from pathlib import Path
+import jax, numpy as np, xarray as xr
 import rotorjax as rj
+from rotorjax._runner import run_grid_study
 hexes = lambda a: [float(v).hex() for v in np.asarray(a).ravel()]
 ds = rj.bifurcation(rj.RotorParams(), np.linspace(100, 200, 5), n_transient=10, n_record=4,
                     samples_per_rev=64, n_lyapunov=5, batch_size=5)
@@ -41,9 +44,26 @@ smooth = rj.grid(rj.RotorParams(), {"omega": [120.0, 140.0, 160.0], "k_s": [2e7,
 adaptive = rj.bifurcation(rj.RotorParams(), [150.0, 300.0, 400.0], adaptive=True, n_transient=2,
                           n_record=2, samples_per_rev=16, steps_per_rev=64, batch_size=1,
                           n_lyapunov=3, max_steps=20000)
-exact = rj.bifurcation(rj.RotorParams(), [150.0, 300.0, 400.0], contact="exact", n_transient=2,
-                       n_record=2, samples_per_rev=64, batch_size=1, lyapunov=False)
-print(json.dumps({"devices": len(jax.devices()),
+exact = rj.bifurcation(rj.RotorParams(), [140.0, 150.0, 300.0, 400.0, 500.0], contact="exact",
+                       n_transient=3, n_record=2, samples_per_rev=16, lyapunov=False)
+study = rj.GridStudy.from_toml('''
+[axes]
+omega = [140.0, 150.0, 300.0, 500.0]
+[solver]
+contact = "exact"
+n_transient = 3
+n_record = 2
+samples_per_rev = 1
+[outputs]
+keep = ["poincare", "diagnostics"]
+[run]
+chunk_size = 2
+''')
+with tempfile.TemporaryDirectory() as folder:
+    summary = run_grid_study(study, Path(folder) / "exact.zarr", progress=False)
+    store = xr.open_zarr(Path(folder) / "exact.zarr").load()
+print(json.dumps({"devices": len(jax.devices()), "study_devices": summary["devices"],
+                  "exact_study": hexes(store.poincare) + hexes(store.status),
                   "bifurcation": hexes(ds.poincare) + hexes(ds.lyapunov) + hexes(ds.motion),
                   "grid": hexes(smooth.poincare) + hexes(smooth.max_penetration),
                   "adaptive_bifurcation": hexes(adaptive.poincare) + hexes(adaptive.status),
@@ -66,17 +86,18 @@ def one_and_two():
 def test_the_library_uses_the_devices_it_was_given(one_and_two):
     one, two = one_and_two
     assert (one["devices"], two["devices"]) == (1, 2)
+    assert (one["study_devices"], two["study_devices"]) == (1, 2)  # event-located, too
 
 
 def test_every_contact_mode_runs_in_bifurcation(one_and_two):
     one, _ = one_and_two
-    for result in ("adaptive_bifurcation", "exact_bifurcation"):
-        statuses = [float.fromhex(h) for h in one[result][-3:]]
-        assert statuses == [0.0, 0.0, 0.0], result
+    for result, n in (("adaptive_bifurcation", 3), ("exact_bifurcation", 5), ("exact_study", 4)):
+        statuses = [float.fromhex(h) for h in one[result][-n:]]
+        assert statuses == [0.0] * n, result
 
 
 @pytest.mark.parametrize(
-    "result", ["bifurcation", "grid", "adaptive_bifurcation", "exact_bifurcation"]
+    "result", ["bifurcation", "grid", "adaptive_bifurcation", "exact_bifurcation", "exact_study"]
 )
 def test_results_do_not_depend_on_the_number_of_devices(one_and_two, result):
     one, two = one_and_two

@@ -9,7 +9,7 @@ import numpy as np
 import xarray as xr
 from jaxtyping import ArrayLike, Float
 
-from .._batching import can_shard, map_in_chunks, point_function
+from .._batching import map_in_chunks, point_function, runs_in_lockstep
 from .._bifurcation import solver_attrs
 from .._classify import MOTIONS, N_LYAPUNOV, RUB_FORMS, classify
 from .._friction import slip_speed
@@ -181,7 +181,7 @@ def basins(
     settings = _Settings(cfg=cfg, lyapunov=bool(lyapunov), n_lyapunov=int(n_lyapunov))
     shared = (params, jax.device_put(omega_np), settings)
     out = map_in_chunks(point_function(_basin_point), shared, states, chunk_size=chunk_size,
-                        shard=can_shard(cfg))  # fmt: skip
+                        lockstep=runs_in_lockstep(cfg))  # fmt: skip
     out["violations"] = start_violations(out, params)
     ds = _dataset(out, states, float(omega_np), cfg, settings, frequency_atol, radius_rtol)
     ds.attrs.update(limit_attrs(params))

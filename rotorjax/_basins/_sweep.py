@@ -11,7 +11,7 @@ import numpy as np
 import xarray as xr
 from jaxtyping import ArrayLike, Float
 
-from .._batching import can_shard, map_in_chunks, point_function
+from .._batching import map_in_chunks, point_function, runs_in_lockstep
 from .._bifurcation import solver_attrs
 from .._grid import SPECIAL_AXES, check_axes
 from .._limits import limit_attrs
@@ -214,7 +214,9 @@ def basin_fractions(
     shared = (params, None if fixed is None else jax.device_put(np.float64(fixed)), settings)
     batched = (np.repeat(values_np, n_starts), np.tile(states, (n_values, 1)))
     point = point_function(_sweep_point, param=param)
-    out = map_in_chunks(point, shared, batched, chunk_size=chunk_size, shard=can_shard(cfg))
+    out = map_in_chunks(
+        point, shared, batched, chunk_size=chunk_size, lockstep=runs_in_lockstep(cfg)
+    )
     out = {k: v.reshape(n_values, n_starts, *v.shape[1:]) for k, v in out.items()}
     out["violations"] = start_violations(out, params, at={param: values_np[:, None]})
     per_value = [

@@ -4,7 +4,6 @@ import diffrax
 import equinox as eqx
 import jax
 import jax.numpy as jnp
-import optimistix as optx
 from jaxtyping import Array
 
 from .._contact import ExactContact
@@ -12,6 +11,7 @@ from .._friction import slip_speed
 from .._solution import NONFINITE, SUCCESS, TOO_MANY_EVENTS, status_from_diffrax
 from .._vector_field import coefficient_field, penetration
 from ._base import AbstractScheme, Record, Stats, Transient, record_times
+from ._event_root import EventNewton
 
 
 class _EventState(eqx.Module):
@@ -29,15 +29,17 @@ class EventExact(AbstractScheme):
     """The exact law of Eq. (20), every onset and loss of contact located.
 
     Each sample interval is integrated adaptively (Tsit5, PID, `rtol`, `atol`, at most
-    `max_steps` per segment). A `diffrax.Event` on the real-valued s·p (s = ±1 the
-    current side, downcrossings only) stops the solve at each onset or loss, located by
-    `optimistix.Newton` to `root_tol` (s); a `lax.while_loop` restarts it until the
+    `max_steps` per segment). A `diffrax.Event` on the real-valued s·p (s = ±1 the current
+    side, downcrossings only) stops the solve at each onset or loss, located by Newton's
+    iteration (`EventNewton`) to `root_tol` (s); a `lax.while_loop` restarts it until the
     interval is done, at most `max_events` times. So a window of m samples takes m solves
     plus one per contact change.
 
     Ending every solve at the next sample is cheap: a restart costs about 20 µs on the
-    2-core CPU. Saving the samples inside longer solves instead (`SaveAt(ts=...)`, one solve
-    per contact segment) was tried and is 2.7× slower per step (BENCHMARKS.md).
+    2-core CPU. One solve per contact segment and revolution, the samples saved inside it
+    (`SaveAt(ts=...)`), was tried again: 1.25× faster for one trajectory at 256 samples a
+    revolution, but 2–2.6× slower for a batch of 8, whose lanes run in lockstep and wait
+    for each other longer over longer solves (BENCHMARKS.md).
     """
 
     contact: ExactContact = ExactContact()
@@ -65,7 +67,7 @@ class EventExact(AbstractScheme):
             return jnp.where(side > 0, slip_side * band_distance(y), 1.0)
 
         term = diffrax.ODETerm(field)
-        newton = optx.Newton(rtol=cfg.root_tol, atol=cfg.root_tol)
+        newton = EventNewton(rtol=cfg.root_tol, atol=cfg.root_tol)
         if slip:  # a slip reversal enters and leaves the band: two located kinks
             event = diffrax.Event((side_distance, slip_distance), newton, direction=False)
         else:
