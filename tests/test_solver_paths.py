@@ -74,3 +74,26 @@ def test_event_path_restarts_once_per_contact_change_and_sample_interval(path):
     intervals = N_RECORD * settings["samples_per_rev"]
     assert int(sol.n_contact_changes) >= 3
     assert int(sol.n_solves) == int(sol.n_contact_changes) + intervals
+
+
+@pytest.mark.parametrize("path", ["smooth_rk4", "exact_located"])
+def test_one_loop_over_transient_and_window_gives_the_two_loops_bits(path):
+    # At one sample a revolution a fixed-step scheme runs the transient and the window in
+    # one loop (`AbstractFixedStep.run`); the two loops, one after the other, are the truth.
+    from rotorjax._solver import SolverConfig, scheme_for
+    from rotorjax._solver._base import AbstractScheme
+    from rotorjax._vector_field import Coefficients
+
+    settings = {**PATHS[path], "samples_per_rev": 1}
+    cfg = SolverConfig(n_transient=20, n_record=4, **settings).resolved()
+    scheme, coeffs = scheme_for(cfg), Coefficients.from_params(rj.RotorParams())
+    omegas, y0 = jax.numpy.array([140.0, 300.0, 500.0]), jax.numpy.asarray(Y0)
+
+    def runs(run):
+        return jax.jit(jax.vmap(lambda w: run(scheme, coeffs, w, y0, cfg)))(omegas)
+
+    one, two = runs(type(scheme).run), runs(AbstractScheme.run)
+    assert type(scheme).run is not AbstractScheme.run
+    assert int(np.sum(np.asarray(one[1].stats.changes))) > 0  # the window rubs
+    for a, b in zip(jax.tree_util.tree_leaves(one), jax.tree_util.tree_leaves(two), strict=True):
+        np.testing.assert_array_equal(np.asarray(a), np.asarray(b))

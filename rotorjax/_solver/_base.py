@@ -31,6 +31,13 @@ def batched_like(value, like):
                           jnp.broadcast_to(value, like.shape))  # fmt: skip
 
 
+def _if_recorded(record, update, current):
+    """`update()` where `record` (a bool, or a traced bool array), else `current`."""
+    if isinstance(record, bool):
+        return update() if record else current
+    return jnp.where(record, update(), current)
+
+
 class Stats(eqx.Module):
     """Contact diagnostics accumulated while stepping."""
 
@@ -92,10 +99,10 @@ class Stats(eqx.Module):
         changed = new_in != self.in_contact
         finite = jnp.isfinite(p_new)
         return Stats(
-            max_p=jnp.maximum(self.max_p, p_new) if record else self.max_p,
+            max_p=_if_recorded(record, lambda: jnp.maximum(self.max_p, p_new), self.max_p),
             contact_time=self.contact_time + jnp.where(new_in, t_new - t_prev, 0.0) * record,
             free_time=self.free_time + jnp.where(new_in, 0.0, t_new - t_prev) * record,
-            max_r2=jnp.maximum(self.max_r2, r2_new) if record else self.max_r2,
+            max_r2=_if_recorded(record, lambda: jnp.maximum(self.max_r2, r2_new), self.max_r2),
             changes=self.changes + changed.astype(int) * record,
             in_contact=new_in,
             first_contact=first,

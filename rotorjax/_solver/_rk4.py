@@ -121,10 +121,8 @@ class AbstractFixedStep(AbstractScheme):
 
         return strobe_map
 
-    def _loops(self, coeffs, omega, cfg):
-        steps_per_rev = cfg.steps
-        n_sub = steps_per_rev // cfg.samples_per_rev
-        step, dt = self.stepper(coeffs, omega, steps_per_rev, cfg)
+    def _one_step(self, coeffs, omega, cfg):
+        step, dt = self.stepper(coeffs, omega, cfg.steps, cfg)
 
         # The carry is (y, n, stats, p): p = penetration(y), kept so each step computes it once.
         def one_step(carry, record):
@@ -132,9 +130,16 @@ class AbstractFixedStep(AbstractScheme):
             t = n * dt
             y_new, t_located = step(n, y)
             p_new = penetration(y_new, coeffs.delta0)
-            r2_new = y_new[0] * y_new[0] + y_new[1] * y_new[1] if record else None
+            r2_new = y_new[0] * y_new[0] + y_new[1] * y_new[1] if record is not False else None
             stats = stats.after_step(p_prev, p_new, t, t + dt, record, t_located, r2_new=r2_new)
             return y_new, n + 1, stats, p_new
+
+        return one_step, dt
+
+    def _loops(self, coeffs, omega, cfg):
+        steps_per_rev = cfg.steps
+        n_sub = steps_per_rev // cfg.samples_per_rev
+        one_step, dt = self._one_step(coeffs, omega, cfg)
 
         # jax.checkpoint keeps reverse-mode memory at O(revolutions + samples), not O(steps).
         @jax.checkpoint
@@ -148,6 +153,42 @@ class AbstractFixedStep(AbstractScheme):
             return steps, (carry[1] * dt, stack_state(carry[0]))
 
         return revolution, sample
+
+    def run(self, coeffs, omega, y0, cfg):
+        """(transient, record), in one loop over every revolution where the window keeps
+        one sample a revolution (`strobe_config`): the same steps, samples and statistics
+        to the bit, and one loop to compile instead of two (the README main job's compile
+        5.9 → 4.6 s, BENCHMARKS.md). Elsewhere one loop, then the other."""
+        if cfg.samples_per_rev != 1:
+            return super().run(coeffs, omega, y0, cfg)
+        one_step, dt = self._one_step(coeffs, omega, cfg)
+        n_transient = cfg.n_transient
+
+        @jax.checkpoint
+        def revolution(carry, k):
+            steps, start_stats = carry
+            record = k >= n_transient
+            # Kept at revolution n_transient's start: the statistics the transient ends
+            # with. The window's own fields (max_p, the times, max_r2, changes) are not
+            # updated before it, so it starts them as `Stats.reset_window` would.
+            start_stats = jax.tree_util.tree_map(
+                lambda now, kept: jnp.where(k == n_transient, now, kept), steps[2], start_stats
+            )
+            steps = jax.lax.fori_loop(0, cfg.steps, lambda _, c: one_step(c, record), steps)
+            return (steps, start_stats), (carry[0][1] * dt, stack_state(carry[0][0]))
+
+        p0 = penetration(y0, coeffs.delta0)
+        stats0 = Stats.start(p0)
+        carry = ((unstack_state(y0), jnp.asarray(0), stats0, p0), stats0)
+        n_rev = n_transient + cfg.n_record
+        ((y_final, _, stats, _), start_stats), (ts, ys) = jax.lax.scan(
+            revolution, carry, jnp.arange(n_rev)
+        )
+        period = 2 * jnp.pi / omega
+        fraction = stats.contact_time / (cfg.n_record * period)
+        start = Transient(ys[n_transient], start_stats, ys[:n_transient])
+        window = Record(ts[n_transient:], ys[n_transient:], stack_state(y_final), stats, fraction)
+        return start, window
 
     def transient(self, coeffs, omega, y0, cfg):
         revolution, _ = self._loops(coeffs, omega, cfg)
