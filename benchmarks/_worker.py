@@ -74,7 +74,6 @@ def _jax_impl(spec, omegas):
     import jax.numpy as jnp
 
     import rotorjax as rj
-    from rotorjax._batching import per_device_partitioner
 
     params = rj.RotorParams()
     mode = spec["impl"]
@@ -113,8 +112,7 @@ def _jax_impl(spec, omegas):
     else:
         w = jnp.asarray(padded)
     t0 = time.perf_counter()
-    with per_device_partitioner():  # as the library compiles them
-        compiled = jax.jit(program).lower(w).compile()
+    compiled = jax.jit(program).lower(w).compile()
     compile_s = time.perf_counter() - t0
     times = []
     for _ in range(spec["repeats"]):

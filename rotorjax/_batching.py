@@ -15,7 +15,6 @@ number of devices (`lockstep=True`), so that each chunk holds the same points on
 of devices, and their results still do not depend on it.
 """
 
-import contextlib
 from functools import partial
 
 import equinox as eqx
@@ -59,22 +58,6 @@ def chunk_layout(total: int, n_devices: int, chunk_size: int | None = None) -> t
 def local_mesh() -> Mesh:
     """A 1-D mesh ("batch") of this process's devices."""
     return Mesh(np.array(jax.local_devices()), ("batch",))
-
-
-def per_device_partitioner():
-    """A context in which programs that are `shard_map`ped whole are partitioned by GSPMD
-    rather than Shardy, where JAX still offers the choice.
-
-    Every value of such a program is per-device, so a partitioner has nothing to decide, and
-    the two give the same program and bits; but Shardy's pass took 0.9 s of the README main
-    job's 5.6 s compile, 2.8 s in all of a slower hour's 9.4–10.1 s (BENCHMARKS.md). The
-    setting is JAX's `jax_use_shardy_partitioner`, set for the calls in the context only (it
-    is part of their compiled programs' keys); outside them JAX's own setting holds.
-    """
-    from jax._src import config
-
-    state = getattr(config, "use_shardy_partitioner", None)
-    return state(False) if state is not None else contextlib.nullcontext()
 
 
 @disk_cached_jit
@@ -145,8 +128,7 @@ def map_in_chunks(
         rows = index[k * per_call : (k + 1) * per_call]
         inputs = jax.device_put(jax.tree_util.tree_map(lambda x, r=rows: x[r], host), sharding)
         if shard:
-            with per_device_partitioner():
-                out = _sharded_call(point, mesh, shared, inputs)
+            out = _sharded_call(point, mesh, shared, inputs)
         else:
             out = _one_device_call(point, shared, inputs)
         results.append(jax.tree_util.tree_map(np.asarray, out))

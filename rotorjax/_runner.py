@@ -16,7 +16,7 @@ import numpy as np
 from jax.sharding import NamedSharding, PartitionSpec
 
 from . import _store
-from ._batching import local_mesh, per_device_partitioner
+from ._batching import local_mesh
 from ._classify import classify
 from ._grid import set_fields
 from ._limits import UNCHECKED, mask_attrs, violations
@@ -145,8 +145,7 @@ def run_grid_study(
     done = _store.done_mask(_store.open_group(store, writable=False)) if exists else None
     lowered = None
     if done is None or not done[mine].all():
-        with per_device_partitioner():  # traces: model errors surface here, before any write
-            lowered = _lower(study, mesh)
+        lowered = _lower(study, mesh)  # traces: model errors surface here, before any write
     if not exists:
         variables = {
             name: (VARIABLES[name][1], info.shape[1:], info.dtype, VARIABLES[name][2])
@@ -163,8 +162,7 @@ def run_grid_study(
     compile_s, computed_points, write_s, t_loop = 0.0, 0, 0.0, time.perf_counter()
     if todo:
         t0 = time.perf_counter()
-        with per_device_partitioner():
-            compiled = lowered.compile()
+        compiled = lowered.compile()
         compile_s = time.perf_counter() - t0
         sizes = np.minimum(study.chunk_size, study.n_points - mine * study.chunk_size)
         bar = _progress_bar(int(sizes.sum()), int(sizes[done[mine]].sum()), progress)
