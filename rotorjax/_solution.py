@@ -13,7 +13,7 @@ from . import _limits
 SUCCESS = 0
 MAX_STEPS = 1  # an adaptive solve took max_steps steps
 NONFINITE = 2  # the state became inf or NaN
-TOO_MANY_EVENTS = 3  # more than max_events contact changes in one sample interval
+TOO_MANY_EVENTS = 3  # more than max_events contact changes in one interval
 EVENT_ROOT_FAILED = 4  # the Newton root find of a contact event did not converge
 NEWTON_FAILED = 5  # a shooting (Newton) solve did not converge
 STEP_FAILED = 6  # the adaptive step-size control failed (step too small, rejected, singular)
@@ -83,8 +83,8 @@ class Solution(eqx.Module):
     - `n_contact_changes`: contact onsets plus losses in the recorded window.
     - `first_contact_time`: the first onset from t = 0 (s; inf when there is none).
     - `n_solves`: adaptive solves (`diffrax.diffeqsolve` calls) from t = 0; 0 for fixed
-      steps. The event-located exact path makes one per sample interval plus one per
-      contact change.
+      steps. The event-located exact path makes one per interval (a sample interval, at
+      least 16 a revolution) plus one per contact change.
     - `status`: a code of `STATUS_NAMES` (0 is success).
     - `violations`: the validity limits passed (`rotorjax.Limits`), an int mask (bit i:
       `LIMIT_NAMES[i]`; 0: valid), checked by `simulate` on the host after the solve. Under

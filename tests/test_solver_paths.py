@@ -15,6 +15,7 @@ import pytest
 from helpers import SOLVER_PATHS
 
 import rotorjax as rj
+from rotorjax._solver._events import MIN_SOLVES_PER_REV, intervals_per_rev
 
 sys.path.insert(0, str(Path(__file__).parent / "data"))
 from record_solver_paths import N_RECORD, N_TRANSIENT, OMEGA, Y0
@@ -64,6 +65,13 @@ def test_contact_diagnostics_are_unchanged(path_run):
         _agree(np.asarray(getattr(sol, name)), float.fromhex(golden[name]))
 
 
+@pytest.mark.parametrize("samples_per_rev", [1, 3, 4, 16, 17, 32, 256])
+def test_event_intervals_are_the_least_multiple_of_the_samples_from_sixteen(samples_per_rev):
+    n = intervals_per_rev(samples_per_rev)
+    assert n % samples_per_rev == 0 and n >= MIN_SOLVES_PER_REV
+    assert n - samples_per_rev < MIN_SOLVES_PER_REV  # the least such multiple
+
+
 @pytest.mark.parametrize("path", EVENT_PATHS)
 def test_event_path_restarts_once_per_contact_change_and_sample_interval(path):
     # From t = 0 straight into the recorded window: every solve ends at a contact change
@@ -71,7 +79,7 @@ def test_event_path_restarts_once_per_contact_change_and_sample_interval(path):
     settings = PATHS[path]
     sol = rj.simulate(rj.RotorParams(), OMEGA, y0=np.asarray(Y0), n_transient=0,
                       n_record=N_RECORD, **settings)  # fmt: skip
-    intervals = N_RECORD * settings["samples_per_rev"]
+    intervals = N_RECORD * intervals_per_rev(settings["samples_per_rev"])
     assert int(sol.n_contact_changes) >= 3
     assert int(sol.n_solves) == int(sol.n_contact_changes) + intervals
 

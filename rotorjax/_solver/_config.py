@@ -56,8 +56,9 @@ class SolverConfig(eqx.Module):
     - `adaptive`: adaptive steps (None: the mode's default, see `resolved`).
     - `max_steps`: adaptive steps allowed (None: 1000 per revolution for the adaptive
       smooth solve, 4096 per contact segment for the event-located exact one).
-    - `max_events`: solves allowed per sample interval (event-located exact): each contact
-      change in the interval starts one more, so `max_events` − 1 changes fit.
+    - `max_events`: solves allowed per interval (event-located exact: a sample interval,
+      or a 16th of a revolution where samples are fewer): each contact change in the
+      interval starts one more, so `max_events` − 1 changes fit.
     - `paper_max_iter`: step corrections allowed per step (`"paper"`).
     - `epsilon`: smoothing width of the smoothed law (m).
     - `rtol`, `atol`: adaptive tolerances (relative; m and m/s).
@@ -73,7 +74,7 @@ class SolverConfig(eqx.Module):
     contact: str = _setting("smooth", "contact treatment")
     adaptive: bool | None = _setting(None, "adaptive steps (default: the mode's default)")
     max_steps: int | None = _setting(None, "adaptive steps allowed (default: the mode's)")
-    max_events: int = _setting(16, "solves per sample interval (contact changes + 1)")
+    max_events: int = _setting(16, "solves per interval (contact changes + 1)")
     paper_max_iter: int = _setting(20, "step corrections allowed per step (paper)")
     epsilon: Array = _setting(DEFAULT_EPSILON, "smoothing width", static=False, units="m")
     rtol: Array = _setting(1e-10, "adaptive relative tolerance", static=False)

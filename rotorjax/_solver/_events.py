@@ -13,6 +13,18 @@ from .._vector_field import coefficient_field, penetration
 from ._base import AbstractScheme, Record, Stats, Transient, record_times
 from ._event_root import EventNewton
 
+#: The fewest solves a revolution: each ends at least this often (and at each sample and
+#: contact change). Under `vmap` the lanes' solves run in lockstep, and a lane whose contact
+#: changes waits for the others to end theirs; shorter solves bound that wait. A batch of
+#: 24 speeds ran 1.24× faster at 16 than at one solve a revolution (BENCHMARKS.md).
+MIN_SOLVES_PER_REV = 16
+
+
+def intervals_per_rev(samples_per_rev: int) -> int:
+    """The solves a revolution takes without contact changes: the least multiple of
+    `samples_per_rev` that is at least `MIN_SOLVES_PER_REV`."""
+    return samples_per_rev * -(-MIN_SOLVES_PER_REV // samples_per_rev)
+
 
 class _EventState(eqx.Module):
     t: Array
@@ -28,14 +40,15 @@ class _EventState(eqx.Module):
 class EventExact(AbstractScheme):
     """The exact law of Eq. (20), every onset and loss of contact located.
 
-    Each sample interval is integrated adaptively (Tsit5, PID, `rtol`, `atol`, at most
-    `max_steps` per segment). A `diffrax.Event` on the real-valued s·p (s = ±1 the current
-    side, downcrossings only) stops the solve at each onset or loss, located by Newton's
-    iteration (`EventNewton`) to `root_tol` (s); a `lax.while_loop` restarts it until the
-    interval is done, at most `max_events` times. So a window of m samples takes m solves
+    Each interval is integrated adaptively (Tsit5, PID, `rtol`, `atol`, at most `max_steps`
+    per segment): `intervals_per_rev` of them a revolution, each sample the start of one.
+    A `diffrax.Event` on the real-valued s·p (s = ±1 the current side, downcrossings only)
+    stops the solve at each onset or loss, located by Newton's iteration (`EventNewton`) to
+    `root_tol` (s); a `lax.while_loop` restarts it until the interval is done, at most
+    `max_events` times. So a window of n revolutions takes n·`intervals_per_rev` solves
     plus one per contact change.
 
-    Ending every solve at the next sample is cheap: a restart costs about 20 µs on the
+    Ending every solve at the next interval is cheap: a restart costs about 20 µs on the
     2-core CPU. One solve per contact segment and revolution, the samples saved inside it
     (`SaveAt(ts=...)`), was tried again: 1.25× faster for one trajectory at 256 samples a
     revolution, but 2–2.6× slower for a batch of 8, whose lanes run in lockstep and wait
@@ -143,7 +156,7 @@ class EventExact(AbstractScheme):
 
     def transient(self, coeffs, omega, y0, cfg):
         advance = self._advance(coeffs, omega, cfg)
-        period, n_sub = 2 * jnp.pi / omega, cfg.samples_per_rev
+        period, n_sub = 2 * jnp.pi / omega, intervals_per_rev(cfg.samples_per_rev)
 
         def revolution(state, k):
             def interval(j, s):
@@ -157,12 +170,17 @@ class EventExact(AbstractScheme):
 
     def record(self, coeffs, omega, y, stats, cfg):
         advance = self._advance(coeffs, omega, cfg)
-        period, n_sub = 2 * jnp.pi / omega, cfg.samples_per_rev
+        n_sub = intervals_per_rev(cfg.samples_per_rev)
+        period, per_sample = 2 * jnp.pi / omega, n_sub // cfg.samples_per_rev
 
         def sample(state, i):
-            return advance(state, (cfg.n_transient + (i + 1) / n_sub) * period, True), state.y
+            def interval(j, s):
+                return advance(s, (cfg.n_transient + (i * per_sample + j + 1) / n_sub) * period,
+                               True)  # fmt: skip
+
+            return jax.lax.fori_loop(0, per_sample, interval, state), state.y
 
         state = self._start(coeffs, y, cfg.n_transient * period, stats.reset_window())
-        state, ys = jax.lax.scan(sample, state, jnp.arange(cfg.n_record * n_sub))
+        state, ys = jax.lax.scan(sample, state, jnp.arange(cfg.n_record * cfg.samples_per_rev))
         fraction = state.stats.contact_time / (cfg.n_record * period)
         return Record(record_times(period, cfg), ys, state.y, state.stats, fraction)
