@@ -15,8 +15,8 @@ from ._event_root import EventNewton
 
 #: The fewest solves a revolution: each ends at least this often (and at each sample and
 #: contact change). Under `vmap` the lanes' solves run in lockstep, and a lane whose contact
-#: changes waits for the others to end theirs; shorter solves bound that wait. A batch of
-#: 24 speeds ran 1.24× faster at 16 than at one solve a revolution (BENCHMARKS.md).
+#: changes waits for the others to end theirs; shorter solves bound that wait. 47 speeds of
+#: W9 on 2 devices ran 1.5× faster at 16 than at one solve a revolution (BENCHMARKS.md).
 MIN_SOLVES_PER_REV = 16
 
 
