@@ -217,3 +217,106 @@ def test_without_jit_a_call_runs_as_usual_and_keeps_nothing(tmp_path):
         out = cached_force(PENETRATION, K_H, K_C, epsilon=1e-6)
     assert _files(tmp_path) == []
     assert _bits(out) == _bits(normal_force(PENETRATION, K_H, K_C, epsilon=1e-6))
+
+
+# --- two stages, compiled side by side (`map_in_chunks(then=...)`, `compile_ahead`) ----------
+
+
+def _scaled(shared, x):
+    return {"y": shared * jnp.sin(x), "count": jnp.asarray(3)}  # a weak-typed output
+
+
+def _shifted(shared, batched):
+    x, first = batched
+    return {"z": first["y"] + shared * x, "count": first["count"] + 1}
+
+
+def _composed(shared, x):
+    return _shifted(shared, (x, _scaled(shared, x)))
+
+
+@pytest.fixture
+def trusted_here(monkeypatch, new_process):
+    """This file's functions count as rotorjax's, so their programs are kept."""
+    from rotorjax import _program_key
+
+    monkeypatch.setattr(_program_key, "_TRUSTED_MODULES",
+                        (*_program_key._TRUSTED_MODULES, __name__))  # fmt: skip
+
+
+@pytest.fixture
+def compiles(monkeypatch):
+    """The number of programs compiled (and written), counted."""
+    count = {"n": 0}
+    compile_and_write = _program_cache._compile_and_write
+
+    def counted(*args):
+        count["n"] += 1
+        return compile_and_write(*args)
+
+    monkeypatch.setattr(_program_cache, "_compile_and_write", counted)
+    return count
+
+
+X = jnp.linspace(0.0, 3.0, 20)
+SCALE = jnp.asarray(1.7)
+
+
+def test_a_second_stage_gives_the_bits_of_the_composed_point(tmp_path, trusted_here):
+    from rotorjax._batching import map_in_chunks
+
+    expected = map_in_chunks(_composed, SCALE, X, chunk_size=8)
+    plain = map_in_chunks(_scaled, SCALE, X, chunk_size=8, then=_shifted)
+    with keep_programs(tmp_path):
+        kept = map_in_chunks(_scaled, SCALE, X, chunk_size=8, then=_shifted)
+    for out in (plain, kept):
+        assert _bits(out["z"]) == _bits(expected["z"]) and list(out["count"]) == [4] * 20
+
+
+def test_two_stages_compile_once_each_and_a_new_process_loads_them(
+    tmp_path, trusted_here, compiles
+):
+    from rotorjax._batching import map_in_chunks
+
+    with keep_programs(tmp_path):
+        first = map_in_chunks(_scaled, SCALE, X, chunk_size=8, then=_shifted)  # 2 calls
+    assert compiles["n"] == 2 and len(_files(tmp_path)) == 2
+    _program_cache._LOADED.clear()
+    with keep_programs(tmp_path):
+        again = map_in_chunks(_scaled, SCALE, X, chunk_size=8, then=_shifted)
+    assert compiles["n"] == 2  # both loaded
+    assert _bits(again["z"]) == _bits(first["z"])
+
+
+def test_compile_ahead_gives_the_calls_output_and_the_call_uses_its_program(
+    tmp_path, trusted_here, compiles
+):
+    scaled = disk_cached_jit(_scaled)
+    with keep_programs(tmp_path):
+        shape = jax.ShapeDtypeStruct(X.shape, X.dtype, sharding=X.sharding)
+        ahead = scaled.compile_ahead(SCALE, shape)
+        out = scaled(SCALE, X)
+    assert compiles["n"] == 1
+    for name in ("y", "count"):
+        assert (ahead[name].shape, ahead[name].dtype) == (out[name].shape, out[name].dtype)
+        assert ahead[name].weak_type == out[name].weak_type
+    assert out["count"].weak_type  # what is checked above is not vacuous
+    assert _bits(out["y"]) == _bits(_scaled(SCALE, X)["y"])
+
+
+def test_compile_ahead_outside_keep_programs_compiles_nothing(compiles):
+    assert disk_cached_jit(normal_force).compile_ahead(PENETRATION, K_H, K_C) is None
+    assert compiles["n"] == 0
+
+
+def test_jaxs_cache_is_set_aside_until_the_last_compiling_thread_leaves():
+    from jax._src import compilation_cache as cache
+
+    before = (cache._cache_checked, cache._cache_used)
+    outer, inner = _program_cache._fresh_compile(), _program_cache._fresh_compile()
+    outer.__enter__()
+    inner.__enter__()
+    outer.__exit__(None, None, None)  # the first in leaves first: still set aside
+    assert (cache._cache_checked, cache._cache_used) == (True, False)
+    inner.__exit__(None, None, None)
+    assert (cache._cache_checked, cache._cache_used) == before
