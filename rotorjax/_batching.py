@@ -72,8 +72,7 @@ def _sharded_call(point, mesh, shared, batched):
 
 
 @disk_cached_jit
-def _one_device_call(point, mesh, shared, batched):  # mesh: one device, as `_sharded_call`'s
-    del mesh
+def _one_device_call(point, shared, batched):
     return jax.vmap(point, in_axes=(None, 0))(shared, batched)
 
 
@@ -86,7 +85,6 @@ def map_in_chunks(
     progress=None,
     shard: bool = True,
     lockstep: bool = False,
-    then=None,
 ):
     """`vmap(point, in_axes=(None, 0))(shared, batched)`, run in chunks over every local device.
 
@@ -108,10 +106,6 @@ def map_in_chunks(
       chunks are then those of one device, `chunk_layout(n, 1, chunk_size)`, whatever the
       number of devices, each call running one on every device (a last call short of
       chunks runs copies of the last point on the rest).
-    - `then`: None, or a second stage, then(shared, (one_point, first)) -> a pytree of
-      arrays, of `point`'s result `first`; its result is returned instead. It is a program
-      of its own, and where the programs are kept (`keep_programs`) the two compile side by
-      side (`compile_ahead`).
 
     **Returns:** the outputs as NumPy arrays with the leading batch axis n.
     """
@@ -129,25 +123,14 @@ def map_in_chunks(
     host = jax.tree_util.tree_map(np.asarray, batched)
     sharding = NamedSharding(mesh, PartitionSpec("batch"))
     shared = jax.device_put(shared, NamedSharding(mesh, PartitionSpec()))
-    call = _sharded_call if shard else _one_device_call
-
-    def inputs(k):
-        rows = index[k * per_call : (k + 1) * per_call]
-        return jax.device_put(jax.tree_util.tree_map(lambda x: x[rows], host), sharding)
-
-    if then is not None:  # the two programs compile side by side
-        first = call.compile_ahead(point, mesh, shared, inputs(0))
-        if first is not None:
-            first = jax.tree_util.tree_map(
-                lambda x: jax.ShapeDtypeStruct(x.shape, x.dtype, sharding=sharding,
-                                               weak_type=x.weak_type), first)  # fmt: skip
-            call.compile_ahead(then, mesh, shared, (inputs(0), first))
     results, done = [], 0
     for k in range(n_calls):
-        call_inputs = inputs(k)
-        out = call(point, mesh, shared, call_inputs)
-        if then is not None:
-            out = call(then, mesh, shared, (call_inputs, jax.device_put(out, sharding)))
+        rows = index[k * per_call : (k + 1) * per_call]
+        inputs = jax.device_put(jax.tree_util.tree_map(lambda x, r=rows: x[r], host), sharding)
+        if shard:
+            out = _sharded_call(point, mesh, shared, inputs)
+        else:
+            out = _one_device_call(point, shared, inputs)
         results.append(jax.tree_util.tree_map(np.asarray, out))
         done = min(total, done + per_call)
         if progress is not None:

@@ -57,34 +57,31 @@ class _Settings(eqx.Module):
     n_lyapunov: int = eqx.field(static=True)
 
 
-def _simulate_point(params, omega, y0, s: _Settings):
-    """One point's solve: (`Solution`, transient revolutions), the transient fixed or run
-    until the stroboscopic map settles."""
+def _analyse_point(params, omega, y0, s: _Settings):
+    """One point: transient (fixed, or until the stroboscopic map settles), record, classify."""
     cfg = strobe_config(s.cfg)
-    if not s.converge:
-        return run_simulation(params, omega, y0, cfg), jnp.asarray(cfg.n_transient)
-    window = 2 * MAX_PERIOD + 1
-    chunk_cfg = dataclasses.replace(cfg, n_transient=s.chunk, n_record=1)
+    if s.converge:
+        window = 2 * MAX_PERIOD + 1
+        chunk_cfg = dataclasses.replace(cfg, n_transient=s.chunk, n_record=1)
 
-    def unsettled(carry):
-        _, done, used = carry
-        return (~done) & (used < s.max_transient)
+        def unsettled(carry):
+            _, done, used = carry
+            return (~done) & (used < s.max_transient)
 
-    def advance(carry):
-        y, _, used = carry
-        sol = run_simulation(params, omega, y, chunk_cfg)
-        strobes = jnp.concatenate([sol.transient_poincare, sol.poincare, sol.y_final[None]])
-        done = stroboscopic_period(strobes[-window:]) > 0
-        return sol.y_final, done, used + s.chunk + 1
+        def advance(carry):
+            y, _, used = carry
+            sol = run_simulation(params, omega, y, chunk_cfg)
+            strobes = jnp.concatenate([sol.transient_poincare, sol.poincare, sol.y_final[None]])
+            done = stroboscopic_period(strobes[-window:]) > 0
+            return sol.y_final, done, used + s.chunk + 1
 
-    y_start, _, used = jax.lax.while_loop(
-        unsettled, advance, (jnp.asarray(y0), jnp.asarray(False), jnp.asarray(0))
-    )
-    return run_simulation(params, omega, y_start, dataclasses.replace(cfg, n_transient=0)), used
-
-
-def _classify_point(params, sol, used, s: _Settings):
-    """One point's outputs: its solve's diagnostics and classes (`classify`)."""
+        y_start, _, used = jax.lax.while_loop(
+            unsettled, advance, (jnp.asarray(y0), jnp.asarray(False), jnp.asarray(0))
+        )
+        sol = run_simulation(params, omega, y_start, dataclasses.replace(cfg, n_transient=0))
+    else:
+        sol = run_simulation(params, omega, y0, cfg)
+        used = jnp.asarray(cfg.n_transient)
     classes = classify(sol, params, s.cfg, lyapunov=s.lyapunov, n_lyapunov=s.n_lyapunov)
     out = dict(
         poincare=sol.poincare,
@@ -107,36 +104,20 @@ def _classify_point(params, sol, used, s: _Settings):
     return out
 
 
-def _point_model(params, parameter, omega, value):
-    """(params, omega) of the point at `value` of `parameter`."""
-    if parameter == "omega":
-        return params, value
-    return with_field(params, parameter, value), omega
-
-
 def _point_function(params, parameter, omega, settings):
     def point(value, y0):
-        point_params, point_omega = _point_model(params, parameter, omega, value)
-        sol, used = _simulate_point(point_params, point_omega, y0, settings)
-        return _classify_point(point_params, sol, used, settings)
+        if parameter == "omega":
+            return _analyse_point(params, value, y0, settings)
+        return _analyse_point(with_field(params, parameter, value), omega, y0, settings)
 
     return point
 
 
-def _independent_solve(shared, batched, *, parameter):
-    """One independent point's solve: `batched` is its (value, initial state)."""
+def _independent_point(shared, batched, *, parameter):
+    """One independent point: `batched` is its (value, initial state)."""
     params, omega, settings = shared
     value, y0 = batched
-    point_params, point_omega = _point_model(params, parameter, omega, value)
-    return _simulate_point(point_params, point_omega, y0, settings)
-
-
-def _independent_classes(shared, batched, *, parameter):
-    """One independent point's outputs, from `batched`: ((value, initial state), its solve)."""
-    params, omega, settings = shared
-    (value, _), (sol, used) = batched
-    point_params, _ = _point_model(params, parameter, omega, value)
-    return _classify_point(point_params, sol, used, settings)
+    return _point_function(params, parameter, omega, settings)(value, y0)
 
 
 @eqx.filter_jit
@@ -263,15 +244,15 @@ def _run_batches(params, parameter, values, y0s, omega, settings, batch_size, pr
 
         bar = tqdm(total=values.size, desc="bifurcation", unit="point")
         report = lambda n: bar.update(n - bar.n)  # noqa: E731
+    point = point_function(_independent_point, parameter=parameter)
     try:
         return map_in_chunks(
-            point_function(_independent_solve, parameter=parameter),
+            point,
             (params, omega, settings),
             (values, y0s),
             chunk_size=batch_size,
             progress=report,
             lockstep=runs_in_lockstep(settings.cfg),
-            then=point_function(_independent_classes, parameter=parameter),
         )
     finally:
         if bar is not None:

@@ -8,40 +8,56 @@ writes each executable it compiles to `folder` (`jax.experimental.serialize_exec
 and on a later run with the same key loads and calls it. It is the executable JAX would
 build, so the results are the same to the last bit.
 
-The key (`rotorjax._program_key`) is everything that decides the program: the function,
-the shapes, dtypes and shardings of its array arguments, the values of all the others,
-rotorjax's source, the versions of Python, JAX and the libraries it traces through, JAX's
-configuration, XLA's flags, the CPU and the devices. A call is traced as usual, and nothing
-is written, when an argument's value cannot be named safely: an object, class or function
-from outside rotorjax and the libraries it builds on (a user's own contact law, say), a
-lambda or a closure. A program is kept only from a fresh compile, and only if a new process
-can run it: its custom calls are LAPACK's or the partitioner's (a host callback is not).
-`compile_ahead` compiles a program in a thread, so that two compile side by side. Outside
+The key is everything that decides the program: the function, the shapes, dtypes and
+shardings of its array arguments, the values of all the others, rotorjax's source, the
+versions of Python, JAX and the libraries it traces through, JAX's configuration, XLA's
+flags, the CPU and the devices. A call is traced as usual, and nothing is written, when an
+argument's value cannot be named safely: an object, class or function from outside
+rotorjax and the libraries it builds on (a user's own contact law, say), a lambda or a
+closure. A program is kept only from a fresh compile, and only if a new process can run
+it: its custom calls are LAPACK's or the partitioner's (a host callback is not). Outside
 `keep_programs`, and inside another trace, it is `eqx.filter_jit`.
 """
 
 import contextlib
 import contextvars
+import enum
 import functools
+import hashlib
+import inspect
 import os
 import pickle
+import platform
 import re
-import threading
+import sys
 import zlib
-from concurrent.futures import Future
 from pathlib import Path
 
 import equinox as eqx
 import jax
-
-from ._program_key import _is_dynamic, _Unnameable, program_key
+import numpy as np
 
 _FOLDER: contextvars.ContextVar[Path | None] = contextvars.ContextVar(
     "rotorjax_program_folder", default=None
 )
+#: Bumped when what this module writes, or how it names it, changes.
+_FORMAT = 2
+#: The libraries whose code a rotorjax program is traced through.
+_LIBRARIES = ("jax", "jaxlib", "equinox", "diffrax", "optimistix", "lineax", "numpy")
+#: Where the types, functions and objects of a nameable argument come from.
+_TRUSTED_MODULES = ("rotorjax", "builtins", *_LIBRARIES)
+#: JAX settings that change no traced program (logging, the compilation cache).
+_IGNORED_CONFIG = (
+    "jax_log_compiles", "jax_explain_cache_misses", "jax_logging_level",
+    "jax_debug_log_modules", "jax_compilation_cache_dir", "jax_enable_compilation_cache",
+    "jax_persistent_cache_min_compile_time_secs", "jax_persistent_cache_min_entry_size_bytes",
+)  # fmt: skip
 #: JAX settings under which a call runs as `eqx.filter_jit` would: no jit, or the NaN and
 #: infinity checks (which rerun a failing program op by op).
 _AS_USUAL_CONFIG = ("jax_disable_jit", "jax_debug_nans", "jax_debug_infs")
+#: Environment variables that can change a traced or compiled program: XLA's flags (where
+#: rotorjax's own settings end up), equinox's and CUDA's. JAX's are in its configuration.
+_ENVIRONMENT_PREFIXES = ("XLA_", "EQX_", "CUDA_")
 #: A program's file name ends with this.
 SUFFIX = ".program"
 
@@ -62,6 +78,10 @@ def disk_cached_jit(fn):
     return _DiskCachedJit(fn)
 
 
+class _Unnameable(Exception):
+    """An argument whose value cannot be named safely in a program's key."""
+
+
 class _DiskCachedJit:
     def __init__(self, fn):
         self._fn = fn
@@ -69,78 +89,29 @@ class _DiskCachedJit:
         functools.update_wrapper(self, fn)
 
     def __call__(self, *args, **kwargs):
+        folder = _FOLDER.get()
         leaves, treedef = jax.tree_util.tree_flatten((args, kwargs))
-        path = self._path(leaves, treedef)
-        if path is None:
+        if (folder is None or _inside_a_trace(leaves)
+                or any(jax.config.values.get(flag) for flag in _AS_USUAL_CONFIG)):  # fmt: skip
             return self._jitted(*args, **kwargs)
-        program = _LOADED.get(path)
-        if isinstance(program, Future):  # compiling or loading ahead (`compile_ahead`)
-            program = program.result()
-        if program is None:
-            program = _load(path)
+        try:
+            key = program_key(self._fn, leaves, treedef)
+        except _Unnameable:
+            return self._jitted(*args, **kwargs)
+        path = folder / f"{_function_name(self._fn)}-{key}{SUFFIX}"
+        program = _LOADED.get(path) or _load(path)
         if program is None:  # none yet, or unreadable
-            program = _compile_and_write(*self._lower(leaves, treedef), path)
+            program = self._compile_and_write(leaves, treedef, path)
         _remember(path, program)
         if program is _NOT_SERIALIZABLE:  # a host callback, say: traced as usual
             return self._jitted(*args, **kwargs)
-        compiled, out_treedef, out_static, _ = program
+        compiled, out_treedef, out_static = program
         out_dynamic = iter(compiled(*[leaf for leaf in leaves if eqx.is_array(leaf)]))
         out = [next(out_dynamic) if leaf is _DYNAMIC else leaf for leaf in out_static]
         return jax.tree_util.tree_unflatten(out_treedef, out)
 
-    def compile_ahead(self, *args, **kwargs):
-        """Trace and lower the call on `args`, `kwargs` here and compile it in a thread, or
-        load its kept program in a thread, for a later call with arrays of these shapes,
-        dtypes and shardings. An array argument may be a `jax.ShapeDtypeStruct`.
-
-        **Returns:** the abstract output (`jax.ShapeDtypeStruct` for its arrays), or None
-        where the call would not keep a program (outside `keep_programs`, an argument that
-        cannot be named, a host callback): it then compiles when called.
-
-        XLA compiles and loads without Python's lock, so two programs compiled ahead compile
-        side by side, and the caller meanwhile traces the next.
-        """
-        leaves, treedef = jax.tree_util.tree_flatten((args, kwargs))
-        path = self._path(leaves, treedef)
-        if path is None:
-            return None
-        program = _LOADED.get(path)
-        if isinstance(program, Future):
-            program = program.result()
-        if program is not None:
-            if program is _NOT_SERIALIZABLE:
-                return None
-            _, out_treedef, out_static, shapes = program
-            return _abstract_output((jax.tree_util.tree_unflatten(out_treedef, out_static), shapes))
-        entry = _read(path)
-        if entry is _NOT_SERIALIZABLE:
-            _remember(path, entry)
-            return None
-        if entry is None:  # none yet, or unreadable
-            lowered, skeleton = self._lower(leaves, treedef)
-            work = (_compile_and_write, lowered, skeleton, path)
-        else:
-            skeleton, work = entry[-1], (_deserialize, entry)
-        _remember(path, _in_a_thread(*work))
-        return _abstract_output(skeleton)
-
-    def _path(self, leaves, treedef) -> Path | None:
-        """The file of the call's program; None where it is traced as usual."""
-        folder = _FOLDER.get()
-        if (folder is None or _inside_a_trace(leaves)
-                or any(jax.config.values.get(flag) for flag in _AS_USUAL_CONFIG)):  # fmt: skip
-            return None
-        try:
-            key = program_key(self._fn, leaves, treedef)
-        except _Unnameable:
-            return None
-        return folder / f"{_function_name(self._fn)}-{key}{SUFFIX}"
-
-    def _lower(self, leaves, treedef):
-        """(lowered, skeleton): the call traced and lowered on its array leaves (arrays or
-        `jax.ShapeDtypeStruct`s); the skeleton is (its output with `_DYNAMIC` for each array,
-        the `jax.ShapeDtypeStruct`s of those arrays, weak types included)."""
-        dynamic_index = [i for i, leaf in enumerate(leaves) if _is_dynamic(leaf)]
+    def _compile_and_write(self, leaves, treedef, path):
+        dynamic_index = [i for i, leaf in enumerate(leaves) if eqx.is_array(leaf)]
         outputs = {}
 
         def flat(*dynamic):
@@ -152,65 +123,26 @@ class _DiskCachedJit:
             # The output with a marker for each array, kept as an object: a pickled treedef
             # loses the identity of equinox's sentinels.
             marked = [_DYNAMIC if eqx.is_array(x) else x for x in out_leaves]
-            arrays = [x for x in out_leaves if eqx.is_array(x)]
-            shapes = [jax.ShapeDtypeStruct(x.shape, x.dtype, weak_type=jax.typeof(x).weak_type)
-                      for x in arrays]  # fmt: skip
-            outputs["skeleton"] = (jax.tree_util.tree_unflatten(out_treedef, marked), shapes)
-            return arrays
+            outputs["skeleton"] = jax.tree_util.tree_unflatten(out_treedef, marked)
+            return [x for x in out_leaves if eqx.is_array(x)]
 
         flat.__name__ = _function_name(self._fn)  # JAX's log names the function
+        from jax.experimental.serialize_executable import serialize
+
         # Tracing, lowering and compiling raise as `jax.jit` would; only serializing may fail.
         lowered = jax.jit(flat).lower(*[leaves[i] for i in dynamic_index])
-        return lowered, outputs["skeleton"]
-
-
-def _abstract_output(skeleton):
-    """The output of a `skeleton`, with a `jax.ShapeDtypeStruct` for each array."""
-    marked, shapes = skeleton
-    shapes = iter(shapes)
-    return jax.tree_util.tree_map(lambda leaf: next(shapes) if leaf is _DYNAMIC else leaf,
-                                  marked, is_leaf=lambda leaf: leaf is _DYNAMIC)  # fmt: skip
-
-
-def _in_a_thread(fn, *args) -> Future:
-    """`fn(*args)` in a new thread, in this context (`keep_programs`'s folder): its future."""
-    future = Future()
-
-    def work():
-        try:
-            future.set_result(fn(*args))
-        except BaseException as error:  # raised where the program is called
-            future.set_exception(error)
-
-    threading.Thread(target=contextvars.copy_context().run, args=(work,), daemon=True).start()
-    return future
-
-
-def _compile_and_write(lowered, skeleton, path: Path):
-    """Compile `lowered`, write it to `path` where a new process can run it, and return it
-    (`_program`): this process uses it either way."""
-    from jax.experimental.serialize_executable import serialize
-
-    with _fresh_compile() as fresh:
-        compiled = lowered.compile()
-    targets = _custom_call_targets(lowered)
-    blob = pickle.dumps(None)  # not kept: later processes trace it as usual
-    if fresh and all(_loadable(target) for target in targets):
-        try:
-            devices = [d.id for d in compiled.runtime_executable().local_devices()]
-            blob = pickle.dumps((serialize(compiled), devices, targets, skeleton))
-        except Exception:  # not serializable
-            pass
-    _write(path, zlib.compress(blob))
-    return _program(compiled, skeleton)
-
-
-class _FreshCompiles:
-    """JAX's record of its persistent cache set aside while any thread compiles."""
-
-    lock = threading.Lock()
-    depth = 0
-    saved: list = []  # noqa: RUF012 (the one record, shared by the threads)
+        with _fresh_compile() as fresh:
+            compiled = lowered.compile()
+        targets = _custom_call_targets(lowered)
+        blob = pickle.dumps(None)  # not kept: later processes trace it as usual
+        if fresh and all(_loadable(target) for target in targets):
+            try:
+                devices = [d.id for d in compiled.runtime_executable().local_devices()]
+                blob = pickle.dumps((serialize(compiled), devices, targets, outputs["skeleton"]))
+            except Exception:  # not serializable
+                pass
+        _write(path, zlib.compress(blob))
+        return _program(compiled, outputs["skeleton"])  # this process uses it either way
 
 
 @contextlib.contextmanager
@@ -218,28 +150,23 @@ def _fresh_compile():
     """Yields whether the compiles inside it are fresh: JAX's persistent compilation cache
     is set aside, since an executable that JAX loaded from it serializes to one that cannot
     run ("Function ... not found", JAX 0.10). JAX reads `jax_enable_compilation_cache` once
-    per process, so its record of that is set aside instead, from the first thread in to the
-    last out; where that record is not there, the compile may not be fresh and the program
-    is not kept."""
+    per process, so its record of that is set aside instead; where that record is not
+    there, the compile may not be fresh and the program is not kept."""
     from jax._src import compilation_cache
 
     state = ("_cache_checked", "_cache_used")
     if not all(hasattr(compilation_cache, name) for name in state):
         yield False
         return
-    with _FreshCompiles.lock, compilation_cache._cache_initialized_mutex:
-        if _FreshCompiles.depth == 0:
-            _FreshCompiles.saved = [getattr(compilation_cache, name) for name in state]
-            compilation_cache._cache_checked, compilation_cache._cache_used = True, False
-        _FreshCompiles.depth += 1
+    with compilation_cache._cache_initialized_mutex:
+        saved = [getattr(compilation_cache, name) for name in state]
+        compilation_cache._cache_checked, compilation_cache._cache_used = True, False
     try:
         yield True
     finally:
-        with _FreshCompiles.lock, compilation_cache._cache_initialized_mutex:
-            _FreshCompiles.depth -= 1
-            if _FreshCompiles.depth == 0:
-                for name, value in zip(state, _FreshCompiles.saved, strict=True):
-                    setattr(compilation_cache, name, value)
+        with compilation_cache._cache_initialized_mutex:
+            for name, value in zip(state, saved, strict=True):
+                setattr(compilation_cache, name, value)
 
 
 #: Custom calls a loaded program may make: the partitioner's markers, and LAPACK's kernels
@@ -316,26 +243,10 @@ def _remember(path: Path, program) -> None:
 def _load(path: Path):
     """The program in `path` (`_program`); `_NOT_SERIALIZABLE` if it was found not to be;
     None if there is none or it cannot be read."""
-    entry = _read(path)
-    return entry if entry is None or entry is _NOT_SERIALIZABLE else _deserialize(entry)
-
-
-def _read(path: Path):
-    """The entry in `path`: (executable, devices, custom calls, skeleton);
-    `_NOT_SERIALIZABLE` if it was found not to be; None if there is none or it cannot be
-    read."""
     try:
         entry = pickle.loads(zlib.decompress(path.read_bytes()))
-    except Exception:  # missing, partial or stale: compiled again
-        return None
-    if entry is None:
-        return _NOT_SERIALIZABLE
-    return entry if isinstance(entry, tuple) and len(entry) == 4 else None
-
-
-def _deserialize(entry):
-    """The program (`_program`) of an entry of `_read`; None if it cannot be loaded."""
-    try:
+        if entry is None:
+            return _NOT_SERIALIZABLE
         (executable, in_tree, out_tree), device_ids, targets, skeleton = entry
         from jax.experimental.serialize_executable import deserialize_and_load
 
@@ -355,9 +266,152 @@ def _deserialize(entry):
 
 
 def _program(compiled, skeleton):
-    """(compiled, out_treedef, out_static, shapes): the executable, the structure and static
-    leaves of its output (`_DYNAMIC` where the executable returns an array) and the shapes
-    of the arrays it returns (`_lower`'s skeleton)."""
-    marked, shapes = skeleton
-    out_static, out_treedef = jax.tree_util.tree_flatten(marked)
-    return compiled, out_treedef, out_static, shapes
+    """(compiled, out_treedef, out_static): the executable, and the structure and static
+    leaves of its output (`_DYNAMIC` where the executable returns an array)."""
+    out_static, out_treedef = jax.tree_util.tree_flatten(skeleton)
+    return compiled, out_treedef, out_static
+
+
+# --- the key ---------------------------------------------------------------------------------
+
+
+def program_key(fn, leaves, treedef) -> str:
+    """The key of `fn` called on the flattened arguments `leaves`, `treedef`: a hex digest.
+    Raises `_Unnameable` if some argument cannot be named safely."""
+    parts = [
+        _FORMAT, _environment(), _name_function(fn), _name_treedef(treedef),
+        [_name_array(leaf) if eqx.is_array(leaf) else _name_value(leaf) for leaf in leaves],
+        sorted((k, repr(v)) for k, v in jax.config.values.items() if k not in _IGNORED_CONFIG),
+        sorted((k, v) for k, v in os.environ.items() if k.startswith(_ENVIRONMENT_PREFIXES)),
+        [(d.platform, d.device_kind, d.id, d.client.platform_version)
+         for d in jax.local_devices()],
+    ]  # fmt: skip
+    return hashlib.sha256(repr(parts).encode()).hexdigest()[:32]
+
+
+def _environment() -> tuple:
+    """`_ENVIRONMENT`; `_Unnameable` where the CPU could not be told (a program built for
+    another CPU could crash)."""
+    if _ENVIRONMENT[2] is None:
+        raise _Unnameable("the CPU")
+    return _ENVIRONMENT
+
+
+def _read_environment() -> tuple:
+    """Python, the libraries' versions, the CPU's model and features (the executables are
+    compiled for them) and a digest of rotorjax's source files. Read when this module is
+    imported (7 ms), so that the digest is of the code this process runs, not of what the
+    files hold when a program is first kept."""
+    from importlib import metadata
+
+    versions = []
+    for name in _LIBRARIES:
+        try:
+            versions.append((name, metadata.version(name)))
+        except metadata.PackageNotFoundError:
+            versions.append((name, None))
+    source = hashlib.sha256()
+    package = Path(__file__).parent
+    for file in sorted(package.rglob("*.py")):
+        source.update(str(file.relative_to(package)).encode())
+        source.update(file.read_bytes())
+    try:
+        cpu = sorted({line for line in Path("/proc/cpuinfo").read_text().splitlines()
+                      if line.startswith(("model name", "flags"))})  # fmt: skip
+    except OSError:
+        cpu = None
+    return sys.version, platform.machine(), cpu, tuple(versions), source.hexdigest()
+
+
+_ENVIRONMENT = _read_environment()
+
+
+def _name_array(leaf):
+    weak = bool(getattr(leaf, "weak_type", False))
+    sharding = getattr(leaf, "sharding", None)
+    return ("array", type(leaf).__name__, tuple(leaf.shape), str(leaf.dtype), weak,
+            None if sharding is None else _name_sharding(sharding))  # fmt: skip
+
+
+def _name_sharding(sharding):
+    memory = getattr(sharding, "memory_kind", None)
+    if isinstance(sharding, jax.sharding.NamedSharding):
+        return ("named", _name_mesh(sharding.mesh), str(sharding.spec), memory)
+    if isinstance(sharding, jax.sharding.SingleDeviceSharding):
+        return ("single", sorted(_name_device(d) for d in sharding.device_set), memory)
+    raise _Unnameable(type(sharding))
+
+
+def _name_device(device):
+    return (device.platform, device.device_kind, int(device.id))
+
+
+def _name_mesh(mesh):
+    return ("mesh", tuple(mesh.axis_names), tuple(mesh.devices.shape),
+            tuple(_name_device(d) for d in mesh.devices.flat),
+            repr(getattr(mesh, "axis_types", None)))  # fmt: skip
+
+
+def _name_treedef(treedef):
+    """The structure, with every node's type and auxiliary data (equinox: static fields)."""
+    data = treedef.node_data()
+    if data is None:
+        return "*"
+    node_type, aux = data
+    return (_name_type(node_type), _name_value(aux),
+            [_name_treedef(child) for child in treedef.children()])  # fmt: skip
+
+
+def _trusted(module: str | None) -> bool:
+    return module is not None and module.split(".")[0] in _TRUSTED_MODULES
+
+
+def _name_type(kind):
+    if not _trusted(kind.__module__) or "<" in kind.__qualname__:
+        raise _Unnameable(kind)
+    return f"{kind.__module__}.{kind.__qualname__}"
+
+
+def _name_function(fn):
+    if isinstance(fn, functools.partial):
+        return ("partial", _name_function(fn.func), _name_value(fn.args),
+                _name_value(fn.keywords))  # fmt: skip
+    if isinstance(fn, _DiskCachedJit):
+        fn = fn._fn
+    qualname = getattr(fn, "__qualname__", "<unknown>")
+    closure = getattr(fn, "__closure__", None)
+    bound = getattr(fn, "__self__", None)  # a method's object (a module for builtins)
+    if (
+        not _trusted(getattr(fn, "__module__", None))
+        or "<" in qualname
+        or closure
+        or (bound is not None and not inspect.ismodule(bound))
+    ):
+        raise _Unnameable(fn)
+    return f"{fn.__module__}.{qualname}"
+
+
+def _name_value(value):
+    """A name for a static value, the same in every process; `_Unnameable` if there is none."""
+    if value is None or type(value) in (bool, int, float, complex, str, bytes):
+        return (type(value).__name__, repr(value))
+    if type(value) in (tuple, list):
+        return (type(value).__name__, [_name_value(v) for v in value])
+    if type(value) is dict:
+        return ("dict", [(_name_value(k), _name_value(v)) for k, v in value.items()])
+    if isinstance(value, np.generic | np.dtype):
+        return (type(value).__name__, repr(value))
+    if isinstance(value, enum.Enum):
+        return (_name_type(type(value)), value.name)
+    if isinstance(value, type):
+        return ("type", _name_type(value))
+    if isinstance(value, jax.sharding.Mesh):
+        return _name_mesh(value)
+    if isinstance(value, functools.partial | _DiskCachedJit) or inspect.isroutine(value):
+        return ("function", _name_function(value))
+    if isinstance(value, eqx.Module):  # a Module as a static value: named by its fields
+        return (_name_type(type(value)),
+                [(f, _name_value(v)) for f, v in sorted(vars(value).items())])  # fmt: skip
+    if type(value).__module__.startswith("equinox.") and type(value).__name__ == "_Missing":
+        return ("marker", _name_type(type(value)))  # equinox's sentinel for a missing field
+    raise _Unnameable(type(value))
