@@ -1,8 +1,9 @@
 """Where a `sensitivity_map` program's compile goes: `python -m benchmarks.sensitivity_compile`.
 
 Compiles `_periodic_point` (shooting, the monodromy, the response's derivative) vmapped over
-4 points at 64 steps a revolution, as `sensitivity_map` and `tests/test_seeds.py` do, in a
-fresh process with JAX's cache off: the trace-and-lower and compile times, the size of the
+4 points at 64 steps a revolution, its parameters batched as `sensitivity_map` passes them
+(`tests/test_seeds.py`'s maps take 8 points at these settings), in a fresh process with
+JAX's cache off: the trace-and-lower and compile times, the size of the
 StableHLO, and (XLA's own log, `TF_CPP_VMODULE=hlo_pass_pipeline=1,cpu_compiler=1`) the
 time of HLO passes against LLVM code generation and the slowest passes.
 """
@@ -31,14 +32,20 @@ def _measure() -> dict:
     from rotorjax import _sensitivity
 
     jax.config.update("jax_enable_x64", True)
-    opts = _sensitivity._Options(("E_coating", "k_s"), "max_normal_force", 1, 64, 300, 16, 50,
-                                 1e-12, 1e-15, jnp.asarray(rj.DEFAULT_EPSILON), None)  # fmt: skip
-    params = rj.RotorParams()
-    seed = jnp.zeros(8).at[0].set(1e-4)
-    program = jax.jit(jax.vmap(lambda omega, y: _sensitivity._periodic_point(params, omega, y,
-                                                                             opts)))  # fmt: skip
+    opts = _sensitivity._Options(
+        wrt=("E_coating", "k_s"), response="max_normal_force", period=1, steps_per_rev=64,
+        n_transient=300, n_record=16, max_steps=50, rtol=1e-12, atol=1e-15,
+        epsilon=jnp.asarray(rj.DEFAULT_EPSILON), width=None,
+    )  # fmt: skip
+    omegas = jnp.array([440.0, 480.0, 500.0, 540.0])
+    # The parameters are an argument, every leaf batched, as `sensitivity_map` passes them:
+    # closed over, they would be constants that XLA folds.
+    params = jax.tree.map(lambda x: jnp.broadcast_to(x, omegas.shape), rj.RotorParams())
+    seeds = jnp.tile(jnp.zeros(8).at[0].set(1e-4), (omegas.size, 1))
+    program = jax.jit(jax.vmap(lambda p, omega, y: _sensitivity._periodic_point(p, omega, y,
+                                                                                opts)))  # fmt: skip
     start = time.perf_counter()
-    lowered = program.lower(jnp.array([440.0, 480.0, 500.0, 540.0]), jnp.tile(seed, (4, 1)))
+    lowered = program.lower(params, omegas, seeds)
     lowered_at = time.perf_counter()
     lowered.compile()
     text = lowered.as_text()
