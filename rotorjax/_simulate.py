@@ -155,9 +155,10 @@ def simulate(
           Tsit5 with PID control (`adaptive=True`; `rtol`, `atol`, `max_steps` in all,
           default 1000 per revolution);
         - `"exact"`: Eq. (20) as written, every contact onset and loss located. By default
-          (`adaptive=None` or `True`) each sample interval is solved by Tsit5 with PID
-          control and the changes are `diffrax.Event`s located to `root_tol` (s), at most
-          `max_events` − 1 per interval and `max_steps` (default 4096) per segment. With
+          (`adaptive=None` or `True`) Tsit5 steps with PID control (diffrax) from start to
+          end, each change located to `root_tol` (s) on the step that crosses it, where the
+          next step starts; at most `max_events` − 1 changes and `max_steps` (default 4096)
+          steps per interval (a sample interval, or a 16th of a revolution). With
           `adaptive=False`, `steps_per_rev` fixed RK4 steps per revolution, each step that
           changes contact split at the crossing (4th order; much faster under `vmap`);
         - `"paper"`: fixed-step RK4 of the exact law with the Eq. (28)–(29) correction,

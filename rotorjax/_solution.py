@@ -82,9 +82,9 @@ class Solution(eqx.Module):
     - `max_normal_force`: F_N at that penetration, by the solve's contact law (N).
     - `n_contact_changes`: contact onsets plus losses in the recorded window.
     - `first_contact_time`: the first onset from t = 0 (s; inf when there is none).
-    - `n_solves`: adaptive solves (`diffrax.diffeqsolve` calls) from t = 0; 0 for fixed
-      steps. The event-located exact path makes one per interval (a sample interval, at
-      least 16 a revolution) plus one per contact change.
+    - `n_solves`: starts of the adaptive integration from t = 0; 0 for fixed steps. The
+      adaptive smooth path counts its `diffrax.diffeqsolve` calls; the event-located exact
+      path starts once and restarts at each located change (contact, or a slip band edge).
     - `status`: a code of `STATUS_NAMES` (0 is success).
     - `violations`: the validity limits passed (`rotorjax.Limits`), an int mask (bit i:
       `LIMIT_NAMES[i]`; 0: valid), checked by `simulate` on the host after the solve. Under

@@ -13,7 +13,6 @@ from hypothesis import strategies as st
 
 import rotorjax as rj
 from rotorjax import equations as eq
-from rotorjax._solver._events import intervals_per_rev
 from rotorjax._vector_field import Coefficients
 
 OMEGA = 300.0  # rad/s: R1 ω = 90 m/s
@@ -207,7 +206,7 @@ def test_event_path_restarts_once_per_slip_band_edge(rolling_start):
     assert int(events.status) == 0 and int(events.n_contact_changes) == 0  # full annular
     edges = _band_crossings(params, np.concatenate([y0[None], np.asarray(dense.ys)]))
     assert edges > 4  # the slip enters and leaves the rolling band
-    assert int(events.n_solves) == n_record * intervals_per_rev(samples) + edges
+    assert int(events.n_solves) == 1 + edges  # one start, one restart per edge
 
 
 def test_event_path_agrees_with_fine_located_steps(rolling_start):

@@ -1,8 +1,11 @@
 """Every solver path gives the Poincaré samples it gave before the solver family was made
 (`tests/data/solver_paths_before_refactor.json`, recorded by `record_solver_paths.py`).
 
-With the JAX version of the recording the samples must agree to the last bit; with another
-one XLA may fuse differently, and they must agree to 1e-12 relative.
+With the JAX version of the recording the fixed-step samples must agree to the last bit;
+with another one XLA may fuse differently, and they must agree to 1e-12 relative. The
+event-located paths have since changed how they step (one step loop, restarted only at
+contact changes, where the recording restarted a solve 16 times a revolution), so they must
+agree to their tolerance: `rtol` of the trajectory's scale.
 """
 
 import json
@@ -44,6 +47,14 @@ def path_run(request):
 EVENT_PATHS = ("exact_events", "smooth_then_exact_events")
 
 
+def _agree_to_tolerance(actual, desired, rtol=1e-10):
+    """Displacements and velocities each to `rtol` (the solve's) of their largest size."""
+    actual, desired = np.asarray(actual).reshape(-1, 8), desired.reshape(-1, 8)
+    for part in (slice(0, 4), slice(4, 8)):
+        scale = np.max(np.abs(desired[:, part]))
+        np.testing.assert_allclose(actual[:, part], desired[:, part], rtol=0, atol=rtol * scale)
+
+
 def _agree(actual, desired):
     if SAME_JAX:
         np.testing.assert_array_equal(actual, desired)
@@ -52,15 +63,26 @@ def _agree(actual, desired):
 
 
 def test_poincare_samples_are_unchanged(path_run):
-    _, golden, sol = path_run
+    name, golden, sol = path_run
+    if name in EVENT_PATHS:
+        _agree_to_tolerance(sol.poincare, _floats(golden["poincare"]))
+        _agree_to_tolerance(sol.transient_poincare, _floats(golden["transient_poincare"]))
+        return
     _agree(np.asarray(sol.poincare).ravel(), _floats(golden["poincare"]))
     _agree(np.asarray(sol.transient_poincare).ravel(), _floats(golden["transient_poincare"]))
 
 
 def test_contact_diagnostics_are_unchanged(path_run):
-    _, golden, sol = path_run
+    path, golden, sol = path_run
     assert int(sol.status) == golden["status"] == 0
     assert int(sol.n_contact_changes) == golden["n_contact_changes"] > 0
+    if path in EVENT_PATHS:
+        # The change times to the solve's rtol; the window's share in contact to 1e-9.
+        first = float.fromhex(golden["first_contact_time"])
+        np.testing.assert_allclose(float(sol.first_contact_time), first, rtol=1e-10)
+        share = float.fromhex(golden["contact_fraction"])
+        np.testing.assert_allclose(float(sol.contact_fraction), share, rtol=0, atol=1e-9)
+        return
     for name in ("contact_fraction", "max_penetration", "first_contact_time"):
         _agree(np.asarray(getattr(sol, name)), float.fromhex(golden[name]))
 
@@ -73,15 +95,26 @@ def test_event_intervals_are_the_least_multiple_of_the_samples_from_sixteen(samp
 
 
 @pytest.mark.parametrize("path", EVENT_PATHS)
-def test_event_path_restarts_once_per_contact_change_and_sample_interval(path):
-    # From t = 0 straight into the recorded window: every solve ends at a contact change
-    # or at the next sample.
+def test_event_path_restarts_only_at_contact_changes(path):
+    # From t = 0 straight into the recorded window: the integration starts once and
+    # restarts at each contact change, never at a sample.
     settings = PATHS[path]
     sol = rj.simulate(rj.RotorParams(), OMEGA, y0=np.asarray(Y0), n_transient=0,
                       n_record=N_RECORD, **settings)  # fmt: skip
-    intervals = N_RECORD * intervals_per_rev(settings["samples_per_rev"])
     assert int(sol.n_contact_changes) >= 3
-    assert int(sol.n_solves) == int(sol.n_contact_changes) + intervals
+    assert int(sol.n_solves) == int(sol.n_contact_changes) + 1
+
+
+def test_event_path_max_penetration_is_that_of_a_dense_located_solve():
+    # Taken over every step's end (about 1400 a revolution here), the largest penetration
+    # is the trajectory's: a located fixed-step solve at 4096 steps a revolution agrees.
+    settings = dict(n_transient=N_TRANSIENT, n_record=N_RECORD, y0=np.asarray(Y0))
+    events = rj.simulate(rj.RotorParams(), OMEGA, **settings, **PATHS["exact_events"])
+    dense = rj.simulate(rj.RotorParams(), OMEGA, **settings, contact="exact", adaptive=False,
+                        samples_per_rev=4096)  # fmt: skip
+    assert float(events.max_penetration) > 0
+    np.testing.assert_allclose(float(events.max_penetration), float(dense.max_penetration),
+                               rtol=1e-5)  # fmt: skip
 
 
 @pytest.mark.parametrize("path", ["smooth_rk4", "exact_located"])

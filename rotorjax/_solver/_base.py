@@ -49,7 +49,7 @@ class Stats(eqx.Module):
     in_contact: Array
     first_contact: Array  # first onset from t = 0, s (inf: none)
     status: Array
-    n_solves: Array  # adaptive solves (diffeqsolve calls) from t = 0
+    n_solves: Array  # starts of the adaptive integration from t = 0
 
     @classmethod
     def start(cls, p0):

@@ -27,8 +27,9 @@ CONTACT_MODES = ("smooth", "exact", "paper", "smooth_then_exact")
 MIN_LOCATED_STEPS = 8
 #: Steps per revolution that the adaptive smooth solve may take, by default.
 ADAPTIVE_STEPS_PER_REV = 1000
-#: Steps per contact segment that the event-located exact solve may take, by default.
-EVENT_SEGMENT_MAX_STEPS = 4096
+#: Steps per sample interval (or 16th of a revolution where samples are fewer) that the
+#: event-located exact solve may take, by default.
+EVENT_INTERVAL_MAX_STEPS = 4096
 
 
 def _as_float(x):
@@ -55,10 +56,10 @@ class SolverConfig(eqx.Module):
     - `contact`: `"smooth"`, `"exact"`, `"paper"` or `"smooth_then_exact"`.
     - `adaptive`: adaptive steps (None: the mode's default, see `resolved`).
     - `max_steps`: adaptive steps allowed (None: 1000 per revolution for the adaptive
-      smooth solve, 4096 per contact segment for the event-located exact one).
-    - `max_events`: solves allowed per interval (event-located exact: a sample interval,
-      or a 16th of a revolution where samples are fewer): each contact change in the
-      interval starts one more, so `max_events` − 1 changes fit.
+      smooth solve; for the event-located exact one, 4096 per interval: a sample interval,
+      or a 16th of a revolution where samples are fewer).
+    - `max_events`: contact changes + 1 allowed per interval (event-located exact), so
+      `max_events` − 1 changes fit.
     - `paper_max_iter`: step corrections allowed per step (`"paper"`).
     - `epsilon`: smoothing width of the smoothed law (m).
     - `rtol`, `atol`: adaptive tolerances (relative; m and m/s).
@@ -74,7 +75,7 @@ class SolverConfig(eqx.Module):
     contact: str = _setting("smooth", "contact treatment")
     adaptive: bool | None = _setting(None, "adaptive steps (default: the mode's default)")
     max_steps: int | None = _setting(None, "adaptive steps allowed (default: the mode's)")
-    max_events: int = _setting(16, "solves per interval (contact changes + 1)")
+    max_events: int = _setting(16, "contact changes + 1 per interval")
     paper_max_iter: int = _setting(20, "step corrections allowed per step (paper)")
     epsilon: Array = _setting(DEFAULT_EPSILON, "smoothing width", static=False, units="m")
     rtol: Array = _setting(1e-10, "adaptive relative tolerance", static=False)
@@ -124,7 +125,7 @@ class SolverConfig(eqx.Module):
             smooth_adaptive = self.contact == "smooth" and adaptive
             n_rev = self.n_transient + self.n_record
             per_rev = ADAPTIVE_STEPS_PER_REV * n_rev
-            max_steps = per_rev if smooth_adaptive else EVENT_SEGMENT_MAX_STEPS
+            max_steps = per_rev if smooth_adaptive else EVENT_INTERVAL_MAX_STEPS
         return dataclasses.replace(
             self, adaptive=adaptive, steps_per_rev=self.steps, max_steps=max_steps
         )
