@@ -97,30 +97,43 @@ def _jax_impl(spec, omegas):
 
     devices = jax.devices()
     n_dev = len(devices)
-    pad = (-omegas.size) % n_dev
-    padded = np.concatenate([omegas, np.repeat(omegas[-1:], pad, axis=0)])
+    if mode == "exact-adaptive" and len(omegas) > 1:
+        # In chunks, as the library lays out a batch whose lanes run in lockstep
+        # (`map_in_chunks(lockstep=True)`): a chunk runs as long as its lane of most steps.
+        from rotorjax._batching import DEFAULT_CHUNK_LOCKSTEP, chunk_layout
+
+        chunk, n_chunks = chunk_layout(len(omegas), 1, spec.get("chunk", DEFAULT_CHUNK_LOCKSTEP))
+        n_calls = -(-n_chunks // n_dev)
+    else:
+        chunk, n_calls = -(-len(omegas) // n_dev), 1
+    per_call = n_dev * chunk
+    index = np.minimum(np.arange(n_calls * per_call), len(omegas) - 1)  # pad with the last
+    padded = omegas[index]
     program = run
     if n_dev > 1:
         from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
         mesh = Mesh(np.array(devices), ("batch",))
-        w = jax.device_put(jnp.asarray(padded), NamedSharding(mesh, PartitionSpec("batch")))
+        sharding = NamedSharding(mesh, PartitionSpec("batch"))
+        calls = [jax.device_put(jnp.asarray(padded[k * per_call : (k + 1) * per_call]), sharding)
+                 for k in range(n_calls)]  # fmt: skip
         # As the library runs them (rotorjax._batching): each device its own program on its
         # own lanes, so nothing in a step waits for another device.
         program = jax.shard_map(run, mesh=mesh, in_specs=PartitionSpec("batch"),
                                 out_specs=PartitionSpec("batch"), check_vma=False)  # fmt: skip
     else:
-        w = jnp.asarray(padded)
+        calls = [jnp.asarray(padded[k * per_call : (k + 1) * per_call]) for k in range(n_calls)]
     t0 = time.perf_counter()
-    compiled = jax.jit(program).lower(w).compile()
+    compiled = jax.jit(program).lower(calls[0]).compile()
     compile_s = time.perf_counter() - t0
     times = []
     for _ in range(spec["repeats"]):
         t0 = time.perf_counter()
-        poincare, status = jax.block_until_ready(compiled(w))
+        outs = [jax.block_until_ready(compiled(w)) for w in calls]
         times.append(time.perf_counter() - t0)
-    poincare = np.asarray(poincare)[: len(omegas)]
-    return compile_s, times, poincare, int(np.sum(np.asarray(status)[: len(omegas)] != 0))
+    poincare = np.concatenate([np.asarray(p) for p, _ in outs])[: len(omegas)]
+    status = np.concatenate([np.asarray(s) for _, s in outs])[: len(omegas)]
+    return compile_s, times, poincare, int(np.sum(status != 0))
 
 
 def _numba_impl(spec, omegas):

@@ -9,10 +9,10 @@ and the padding dropped. A point's result does not depend on the number of devic
 chunk, to the last bit, as long as every chunk holds at least two points: a batch of one
 compiles to another program, whose last bits differ.
 
-Lanes that run in lockstep (diffrax events: a root find that any lane's event starts runs
-on every lane, and changes the others' last bits) are chunked as on one device whatever the
-number of devices (`lockstep=True`), so that each chunk holds the same points on any number
-of devices, and their results still do not depend on it.
+Lanes that run in lockstep (the event path: a lane's contact change makes every lane's
+Tsit5 step evaluate its first stage afresh, which may change their last bits) are chunked
+as on one device whatever the number of devices (`lockstep=True`), so that each chunk holds
+the same points on any number of devices, and their results still do not depend on it.
 """
 
 from functools import partial
@@ -28,8 +28,10 @@ from ._program_cache import disk_cached_jit
 #: point on 208 points a device than on 56 (BENCHMARKS.md).
 DEFAULT_CHUNK = 256
 
-#: The default for programs whose lanes run in lockstep, each waiting for the slowest (diffrax
-#: events, optimistix root finds), so their batches stay smaller.
+#: The default for programs whose lanes run in lockstep, each waiting for the slowest (adaptive
+#: steps, optimistix root finds), so their batches stay smaller: W9's event path in full ran
+#: in 80 s in chunks of 64, 87 s in chunks of 32 and 135 s in one of 201 a device
+#: (BENCHMARKS.md).
 DEFAULT_CHUNK_LOCKSTEP = 64
 
 #: float64 lanes of a 512-bit vector (two 256-bit ones): chunks are a multiple of it.
@@ -102,7 +104,7 @@ def map_in_chunks(
       trace under `jax.shard_map` (JAX 0.10: lineax's closure conversion rejects the
       per-device arguments), so their callers pass False: the chunks then run one after
       another on the default device.
-    - `lockstep`: the lanes of a chunk change each other's last bits (diffrax events): the
+    - `lockstep`: the lanes of a chunk may change each other's last bits (the event path): the
       chunks are then those of one device, `chunk_layout(n, 1, chunk_size)`, whatever the
       number of devices, each call running one on every device (a last call short of
       chunks runs copies of the last point on the rest).
@@ -139,9 +141,10 @@ def map_in_chunks(
 
 
 def runs_in_lockstep(cfg) -> bool:
-    """Whether the lanes of a batch of `SolverConfig` `cfg`'s solves change each other's
-    last bits: the event-located exact ones (a diffrax event's root find, started by any
-    lane, moves every lane's end of step onto its interpolant)."""
+    """Whether the lanes of a batch of `SolverConfig` `cfg`'s solves may change each other's
+    last bits: the event-located exact ones (under `vmap`, a lane's contact change makes
+    Tsit5 evaluate every lane's first stage afresh, diffrax's `made_jump`). A chunk of them
+    runs as long as its lane with the most steps."""
     return cfg.is_adaptive and cfg.contact in ("exact", "smooth_then_exact")
 
 
