@@ -138,3 +138,23 @@ def test_one_loop_over_transient_and_window_gives_the_two_loops_bits(path):
     assert int(np.sum(np.asarray(one[1].stats.changes))) > 0  # the window rubs
     for a, b in zip(jax.tree_util.tree_leaves(one), jax.tree_util.tree_leaves(two), strict=True):
         np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
+
+
+def test_event_path_in_one_loop_agrees_with_its_two_parts():
+    # `EventExact.run` steps through the transient and the window in one loop; its
+    # `transient` then `record` restart the step-size control at the window: the same
+    # trajectory to the solve's tolerance, and the same contact changes.
+    from rotorjax._solver import SolverConfig, scheme_for
+    from rotorjax._solver._base import AbstractScheme
+    from rotorjax._vector_field import Coefficients
+
+    cfg = SolverConfig(n_transient=N_TRANSIENT, n_record=N_RECORD,
+                       **PATHS["exact_events"]).resolved()  # fmt: skip
+    scheme, coeffs = scheme_for(cfg), Coefficients.from_params(rj.RotorParams())
+    y0 = jax.numpy.asarray(Y0)
+    one = type(scheme).run(scheme, coeffs, jax.numpy.asarray(OMEGA), y0, cfg)
+    two = AbstractScheme.run(scheme, coeffs, jax.numpy.asarray(OMEGA), y0, cfg)
+    assert type(scheme).run is not AbstractScheme.run
+    assert int(one[1].stats.changes) == int(two[1].stats.changes) > 0
+    _agree_to_tolerance(one[0].strobes, np.asarray(two[0].strobes))
+    _agree_to_tolerance(one[1].ys, np.asarray(two[1].ys))

@@ -59,6 +59,13 @@ def test_nonfinite_state_is_reported_not_raised():
     assert sol.status_name == "nonfinite_state"
 
 
+def test_nonfinite_start_is_reported_on_the_event_path():
+    y0 = Y_RUB.copy()
+    y0[0] = np.nan
+    sol = rj.simulate(rj.RotorParams(), 140.0, y0=y0, contact="exact", **SHORT)
+    assert sol.status_name == "nonfinite_state"
+
+
 def test_too_many_contact_changes_in_a_sample_interval():
     params = PARTIAL_RUB.params
     sol = rj.simulate(params, 140.0, y0=Y_RUB, contact="exact", max_events=1,
