@@ -111,8 +111,11 @@ class EventExact(AbstractScheme):
             # Only in contact does the slip law act; out of contact it has no kink.
             return to_contact, jnp.where(side > 0, slip_side * band_distance(y), 1.0)
 
+        def running(lane):
+            return (lane.k < n_targets) & (lane.stats.status == SUCCESS)
+
         def step(lane: _Lane) -> _Lane:
-            active = (lane.k < n_targets) & (lane.stats.status == SUCCESS)
+            active = running(lane)
             target = targets[jnp.minimum(lane.k, n_targets - 1)]
             t1 = lane.t + lane.dt
             reaches = t1 >= target - 0.01 * lane.dt  # stretch a step by 1% rather than
@@ -183,9 +186,6 @@ class EventExact(AbstractScheme):
                 k=lane.k, n_steps=n_steps, n_changes=n_changes,
                 hit=keep & ~event & reaches, stats=stats,
             )  # fmt: skip
-
-        def running(lane):
-            return (lane.k < n_targets) & (lane.stats.status == SUCCESS)
 
         def to_any_target(carry):
             """Step every lane until one reaches its next target (its sample), then record
@@ -263,8 +263,8 @@ class EventExact(AbstractScheme):
         )
         points, lane = self._integrate(coeffs, omega, y0, 0.0, targets, n,
                                        self._start(coeffs, y0), cfg)  # fmt: skip
-        # The transient's statistics end where the window starts; only the window's are
-        # reported, and they start from the window's start.
+        # The statistics are the run's: the window's are gated to it, and `simulate` reads
+        # only the window's and the transient's strobes.
         transient = Transient(points[n], lane.stats, points[:n])
         return transient, self._record(points[n:], lane, period, cfg)
 
