@@ -138,14 +138,24 @@ def coefficient_field(
     contact: AbstractContact,
     forcing: tuple[ArrayLike, ArrayLike] | None = None,
 ) -> Float[Array, "8"]:
-    """dy/dt of Eq. (26) from precomputed `Coefficients`.
+    """dy/dt of Eq. (26) from precomputed `Coefficients`, on the state as one (8,) array.
 
-    `forcing` optionally gives (cos ωt, sin ωt) when the caller already has them.
+    `forcing` optionally gives (cos ωt, sin ωt) when the caller already has them. The same
+    equations as `field_components`, written on pairs: (F_z, F_y) enter as one (2,) array,
+    so that under `vmap` XLA evaluates the contact law once a call and not once for each of
+    the four accelerations it enters (the event path's step, BENCHMARKS.md).
     """
     if forcing is None:
         forcing = (jnp.cos(omega * t), jnp.sin(omega * t))
-    components = tuple(y[i] for i in range(8))
-    return jnp.stack(field_components(components, coeffs, omega, contact, forcing))
+    position, velocity = y[:4], y[4:]
+    _, f_z, f_y = rub_forces(y, coeffs, contact, omega)
+    force = jnp.stack([f_z, f_y])
+    unbalance = coeffs.m1 * coeffs.unbalance * omega**2 * jnp.stack(forcing)
+    disc = position[:2]
+    shaft = coeffs.k_eq + coeffs.alpha * (disc[0] * disc[0] + disc[1] * disc[1])
+    disc_acc = (unbalance - coeffs.c_eq * velocity[:2] - shaft * disc + force) * coeffs.inv_m1
+    casing_acc = (-coeffs.c_s * velocity[2:] - coeffs.k_s * position[2:] - force) * coeffs.inv_m2
+    return jnp.concatenate([velocity, disc_acc, casing_acc])
 
 
 def vector_field(

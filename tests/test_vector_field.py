@@ -94,3 +94,31 @@ def test_vector_field_finite_at_coincident_centres(params):
     y = jnp.zeros(8)
     jac = jax.jacfwd(lambda s: eq.vector_field(0.0, s, (params, OMEGA, rj.SmoothContact())))(y)
     assert np.all(np.isfinite(jac))
+
+
+@pytest.mark.parametrize("friction", ["paper", "slip"])
+@pytest.mark.parametrize(
+    "contact", [rj.ExactContact(), rj.SmoothContact()], ids=["exact", "smooth"]
+)
+def test_field_on_the_whole_state_is_the_field_on_its_components(friction, contact):
+    """`coefficient_field` (the adaptive paths') and `field_components` (the fixed-step
+    paths') write Eq. (26) in two ways; on a batch of states in and out of contact, with the
+    disc whirling either way (the slip law's sign), and at coincident centres they agree."""
+    from rotorjax._vector_field import Coefficients, coefficient_field, field_components
+
+    coeffs = Coefficients.from_params(rj.RotorParams(friction=friction))
+    rng = np.random.default_rng(7)
+    scale = np.array([3e-3] * 4 + [0.4] * 4)
+    ys = jnp.asarray(np.vstack([rng.normal(size=(64, 8)) * scale, Y_RUB, np.zeros(8)]))
+    ts = jnp.asarray(rng.uniform(0.0, 0.05, size=ys.shape[0]))
+    whole = jax.vmap(lambda t, y: coefficient_field(t, y, coeffs, OMEGA, contact))(ts, ys)
+
+    def by_components(t, y):
+        forcing = (jnp.cos(OMEGA * t), jnp.sin(OMEGA * t))
+        parts = field_components(tuple(y[i] for i in range(8)), coeffs, OMEGA, contact, forcing)
+        return jnp.stack(parts)
+
+    parts = jax.vmap(by_components)(ts, ys)
+    in_contact = jax.vmap(eq.penetration, (0, None))(ys, coeffs.delta0) > 0
+    assert 0.2 < np.mean(in_contact) < 0.8
+    np.testing.assert_allclose(whole, parts, rtol=1e-13, atol=1e-9)
