@@ -1,10 +1,11 @@
 """`EventExact`: the exact law by Tsit5, every contact change located on the step it ends.
 
-One loop of diffrax `Tsit5` steps under a `PIDController` carries each trajectory from its
-start to its last sample; nothing restarts it at a sample. A step that ends across a contact
-change (a kink of Eq. (20)) is cut back to the change, located on the step's interpolant by
-Newton's iteration (`EventNewton`), and the next step starts there, so a trajectory's
-integration restarts once per contact change and at no other time.
+One loop of Tsit5 steps (diffrax's tableau, its stages written out in `tsit5_step`) under
+a diffrax `PIDController` carries each trajectory from its start to its last sample; nothing
+restarts it at a sample. A step that ends across a contact change (a kink of Eq. (20)) is
+cut back to the change, located on the step's interpolant by Newton's iteration
+(`EventNewton`), and the next step starts there, so a trajectory's integration restarts
+once per contact change and at no other time.
 
 Under `vmap` every lane takes one step per iteration of the loop, each from its own time:
 lanes never wait for each other at a sample or a contact change, and a chunk runs as long as
@@ -30,9 +31,10 @@ from .._solution import (
     TOO_MANY_EVENTS,
     status_from_diffrax,
 )
-from .._vector_field import coefficient_field, penetration
+from .._vector_field import coefficient_field, contact_law, penetration
 from ._base import AbstractScheme, Record, Stats, Transient, record_times
 from ._event_root import EventNewton
+from ._tsit5 import tsit5_step
 
 #: `max_events` and `max_steps` count per sample interval, or per this fraction of a
 #: revolution where samples are fewer (`intervals_per_rev`).
@@ -90,7 +92,12 @@ class EventExact(AbstractScheme):
         max_changes = (cfg.max_events - 1) * per
         max_steps = cfg.max_steps * per
         contact = self.contact
-        term = diffrax.ODETerm(lambda t, y, args: coefficient_field(t, y, coeffs, omega, contact))
+        law = contact_law(coeffs, contact)
+
+        def field(t, y):
+            return coefficient_field(t, y, coeffs, omega, law)
+
+        term = diffrax.ODETerm(lambda t, y, args: field(t, y))
         solver = diffrax.Tsit5()
         controller = diffrax.PIDController(rtol=cfg.rtol, atol=cfg.atol)
         newton = EventNewton(rtol=cfg.root_tol, atol=cfg.root_tol)
@@ -120,8 +127,8 @@ class EventExact(AbstractScheme):
             t1 = lane.t + lane.dt
             reaches = t1 >= target - 0.01 * lane.dt  # stretch a step by 1% rather than
             t1 = jnp.where(reaches, target, t1)  # leave a sliver before the target
-            y1, y_error, dense, solver_state, solver_result = solver.step(
-                term, lane.t, t1, lane.y, None, lane.solver_state, lane.jump
+            y1, y_error, dense, solver_state = tsit5_step(
+                field, lane.t, t1, lane.y, lane.solver_state, lane.jump
             )
             keep, next_t0, next_t1, _, controller_state, step_result = (
                 controller.adapt_step_size(lane.t, t1, lane.y, y1, None, y_error,
@@ -164,7 +171,6 @@ class EventExact(AbstractScheme):
             n_steps = lane.n_steps + active
             n_changes = lane.n_changes + crossed[0]
             status = stats.status
-            status = jnp.maximum(status, status_from_diffrax(solver_result))
             status = jnp.maximum(status, status_from_diffrax(step_result))
             status = jnp.where(found, status, EVENT_ROOT_FAILED)
             status = jnp.where(n_changes > max_changes, TOO_MANY_EVENTS, status)

@@ -1,0 +1,37 @@
+"""One Tsit5 step with its stages written out, for the event path's step loop."""
+
+import diffrax
+import equinox.internal as eqxi
+import jax
+import jax.numpy as jnp
+
+_TABLEAU = diffrax.Tsit5.tableau
+
+
+def tsit5_step(field, t0, t1, y0, solver_state, made_jump):
+    """`diffrax.Tsit5().step` of the ODE dy/dt = field(t, y), its stages unrolled.
+
+    **Arguments:** `field(t, y)` → dy/dt, shape (8,); the step's ends `t0`, `t1` (s); `y0`,
+    shape (8,); `solver_state` = (first step?, dy/dt at t0), as `diffrax.Tsit5().init`
+    makes it; `made_jump`: y0 is not where the last step ended, so dy/dt is evaluated
+    afresh there (as after a located contact change).
+
+    **Returns:** (y1, y_error, dense, solver_state): as diffrax's, with
+    `dense = dict(y0=y0, y1=y1, k=…)` for `diffrax.Tsit5.interpolation_cls`.
+
+    The same tableau and the same arithmetic as diffrax's step, which runs its stages in a
+    loop with the stages in a buffer. Written out, XLA fuses each stage's state into its
+    field evaluation: W1's event path took 1.72–1.79 s against 1.11–1.14 s (BENCHMARKS.md).
+    """
+    first_step, f0 = solver_state
+    dt = t1 - t0
+    f0 = jax.lax.cond(eqxi.unvmap_any(first_step | made_jump), lambda: field(t0, y0), lambda: f0)
+    ks = [f0 * dt]
+    for c, row in zip(_TABLEAU.c, _TABLEAU.a_lower, strict=True):
+        y_stage = y0 + sum(float(a) * k for a, k in zip(row, ks, strict=True))
+        f_stage = field(t0 + float(c) * dt, y_stage)
+        ks.append(f_stage * dt)
+    # Tsit5's last stage is evaluated at its solution (SSAL), so f_stage is dy/dt at t1.
+    y_error = sum(float(b) * k for b, k in zip(_TABLEAU.b_error, ks, strict=True))
+    dense = dict(y0=y0, y1=y_stage, k=jnp.stack(ks))
+    return y_stage, y_error, dense, (jnp.zeros_like(first_step), f_stage)
