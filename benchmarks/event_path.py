@@ -5,10 +5,17 @@ revolution), the largest error of the 64 stroboscopic y1 samples of the default 
 (rtol 1e-10) against the same path at rtol 1e-12, atol 1e-15, with the contact changes in
 the window and the integration's starts (`n_solves`). `--json FILE` also writes the
 samples, to compare two versions of the code (`--against FILE`).
+
+`--kernels` instead counts what XLA runs in an iteration of the step loop, for W1 alone and
+for a chunk of 64 speeds: the kernels of the loop's body (fusions, copies, conditionals,
+dots) with their fused operations, and those of each loop nested in it (a stage loop runs
+once a stage).
 """
 
 import argparse
 import json
+import re
+from collections import Counter
 
 import numpy as np
 
@@ -36,11 +43,79 @@ def measure():
     return rows
 
 
+KERNELS = ("fusion", "copy", "conditional", "dot", "while")
+
+
+def _computations(hlo):
+    """{name: its instruction lines} of an optimized HLO module's text."""
+    computations, current = {}, None
+    for line in hlo.splitlines():
+        if line and not line.startswith(" ") and line.rstrip().endswith("{"):
+            words = line.split()
+            current = (words[1] if words[0] == "ENTRY" else words[0]).lstrip("%")
+            computations[current] = []
+        elif line.startswith("}"):
+            current = None
+        elif current:
+            computations[current].append(line.strip())
+    return computations
+
+
+def _body_kernels(computations, body):
+    """(kernels by kind, fused operations, nested loops' bodies) of a while body."""
+    kinds, fused, nested = Counter(), 0, []
+    for line in computations[body]:
+        op = re.search(r"\s([a-z][\w-]*)\(", line.split("=", 1)[-1])
+        if op and op.group(1) in KERNELS:
+            kinds[op.group(1)] += 1
+        called = re.search(r"calls=%?([\w.-]+)", line)
+        if op and op.group(1) == "fusion" and called:
+            fused += len(computations[called.group(1)])
+        if op and op.group(1) == "while":
+            nested.append(re.search(r"body=%?([\w.-]+)", line).group(1))
+    return kinds, fused, nested
+
+
+def count_kernels():
+    """For 1 and 64 lanes: the step loop's body, and the loops nested in it."""
+    import jax
+    import jax.numpy as jnp
+
+    jax.config.update("jax_enable_x64", True)
+    import rotorjax as rj
+
+    settings = dict(contact="exact", adaptive=True, n_transient=W9["n_transient"],
+                    n_record=W9["n_record"], samples_per_rev=1, max_events=64)  # fmt: skip
+    rows = []
+    for lanes in (1, 64):
+        omegas = jnp.linspace(100.0, 900.0, lanes) if lanes > 1 else jnp.asarray(140.0)
+        run = lambda w: rj.simulate(rj.RotorParams(), w, **settings).poincare  # noqa: E731
+        program = jax.jit(jax.vmap(run) if lanes > 1 else run)
+        computations = _computations(program.lower(omegas).compile().as_text())
+        # The step loop: the loop inside the loop over samples (`to_any_target`).
+        step_loop = next(
+            re.search(r"body=%?([\w.-]+)", line).group(1)
+            for lines in computations.values() for line in lines
+            if " while(" in line and re.search(r'op_name="[^"]*/while/body/while"', line)
+        )  # fmt: skip
+        kinds, fused, nested = _body_kernels(computations, step_loop)
+        rows.append((lanes, "step loop", kinds, fused))
+        for body in nested:
+            inner_kinds, inner_fused, _ = _body_kernels(computations, body)
+            rows.append((lanes, "nested loop", inner_kinds, inner_fused))
+    print("| lanes | loop | kernels an iteration | of which fusions | fused operations |")
+    for lanes, loop, kinds, fused in rows:
+        print(f"| {lanes} | {loop} | {sum(kinds.values())} | {kinds['fusion']} | {fused} |")
+
+
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--json", help="write the samples to this file")
     parser.add_argument("--against", help="a --json file of other code: compare the references")
+    parser.add_argument("--kernels", action="store_true", help="count the step loop's kernels")
     args = parser.parse_args(argv)
+    if args.kernels:
+        return count_kernels()
     rows = measure()
     other = json.load(open(args.against)) if args.against else None
     print("| ω (rad/s) | strobe error (m) | changes in the window | starts |"
