@@ -19,9 +19,12 @@ def tsit5_step(field, t0, t1, y0, solver_state, made_jump):
     **Returns:** (y1, y_error, dense, solver_state): as diffrax's, with
     `dense = dict(y0=y0, y1=y1, k=…)` for `diffrax.Tsit5.interpolation_cls`.
 
-    The same tableau and the same arithmetic as diffrax's step, which runs its stages in a
-    loop with the stages in a buffer. Written out, XLA fuses each stage's state into its
-    field evaluation: W1's event path took 1.72–1.79 s against 1.11–1.14 s (BENCHMARKS.md).
+    diffrax's tableau, so diffrax's step to rounding (`tests/test_tsit5.py`). diffrax runs
+    the stages in a loop of their own, with the stages in a buffer; written out, XLA fuses
+    each stage's state into its field evaluation, and the event path runs 72 kernels a step
+    instead of 128: W1 in 1.13–1.22 s instead of 1.81–1.83 s, W9 in 40.9 s instead of
+    76.0 s (BENCHMARKS.md, session 18). Under `vmap` the first stage is evaluated on every
+    lane where one lane needs it, as in diffrax.
     """
     first_step, f0 = solver_state
     dt = t1 - t0
