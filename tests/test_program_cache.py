@@ -157,6 +157,23 @@ def test_simulate_inside_keep_programs_gives_the_same_solution(tmp_path, caplog,
         assert _bits(getattr(kept, name)) == _bits(getattr(expected, name)), name
 
 
+def test_a_continuation_inside_keep_programs_loads_its_programs_and_the_same_branch(
+    tmp_path, caplog, new_process
+):
+    """The branch, its tests and its special points: every program a continuation runs
+    is kept (the command line's `continuation` then neither traces nor lowers them)."""
+    settings = dict(steps_per_rev=64, n_transient=20, max_points=40)
+    with keep_programs(tmp_path):
+        first = rj.continuation(rj.RotorParams(), "omega", 134.0, 142.0, **settings)
+    kept = {name.split("-")[0] for name in _files(tmp_path)}
+    assert {"_transient", "_continue", "branch_tests", "_locate"} <= kept
+    _program_cache._LOADED.clear()
+    with keep_programs(tmp_path), CompileLog(caplog) as log:
+        again = rj.continuation(rj.RotorParams(), "omega", 134.0, 142.0, **settings)
+    assert not {f"jit({name})" for name in kept} & set(log.names)
+    assert int(first.sizes["point"]) > 3 and first.identical(again)
+
+
 LAPACK_SCRIPT = """
 import sys
 from pathlib import Path

@@ -17,6 +17,8 @@ import jax.numpy as jnp
 import lineax as lx
 from jaxtyping import Array, Bool, Float, Int, PyTree
 
+from .._program_cache import disk_cached_jit
+
 
 class Branch(eqx.Module):
     """A continued branch: `n_points` valid rows of the (max_points, …) arrays.
@@ -138,7 +140,7 @@ def continue_branch(
                      max_points, max_newton, max_newton_start)  # fmt: skip
 
 
-@eqx.filter_jit
+@disk_cached_jit
 def _continue(residual, args, u0, direction, lam_stop, ds, ds_min, ds_max, rtol, atol, grow,
               max_points, max_newton, max_newton_start):  # fmt: skip
     # The first pass of the loop corrects the start at fixed λ (t = e_λ, from u0 itself),

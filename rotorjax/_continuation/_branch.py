@@ -16,6 +16,7 @@ from .._contact import DEFAULT_EPSILON
 from .._grid import check_axes
 from .._limits import flag_variables, limit_attrs, violations
 from .._params import NUMERIC_FIELDS, RotorParams, with_field
+from .._program_cache import disk_cached_jit
 from .._simulate import check_omega, check_state
 from .._variables import AXIS_UNITS
 from .._vector_field import STATE_NAMES
@@ -73,7 +74,7 @@ def check_continuation(params, param, start, stop, omega, period, contact, steps
     return start, stop
 
 
-@eqx.filter_jit
+@disk_cached_jit
 def _transient(residual: PeriodicOrbitResidual, args: MapArgs, y0, n_transient):
     """u at λ = start after `n_transient` periods of the smoothed law's map from y0 (a seed
     for the corrector, cheap to compile whatever the contact)."""

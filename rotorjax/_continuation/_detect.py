@@ -21,6 +21,7 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, Complex, Float
 
+from .._program_cache import disk_cached_jit
 from ._arclength import Branch, correct, newton, tangent_from
 
 SPECIAL_POINTS = ("fold", "period_doubling", "neimark_sacker", "branch_point")
@@ -69,7 +70,7 @@ def point_tests(jac, t, aux, extra_tests=()):
     return jnp.stack(tests), by_modulus(mu)
 
 
-@eqx.filter_jit
+@disk_cached_jit
 def branch_tests(branch: Branch, extra_tests=()):
     """`point_tests` at every row of `branch`: shapes (max_points, k) and (max_points, n)."""
     return jax.vmap(lambda jac, t, aux: point_tests(jac, t, aux, extra_tests))(
@@ -77,7 +78,7 @@ def branch_tests(branch: Branch, extra_tests=()):
     )
 
 
-@eqx.filter_jit
+@disk_cached_jit
 def _locate(residual, u_a, u_b, t_a, f_a, f_b, which, args, extra_tests, rtol, atol, max_newton,
             xtol, max_iter):  # fmt: skip
     """The zero of test function `which` between branch points u_a and u_b (values f_a, f_b
@@ -189,7 +190,7 @@ def locate_special_points(
     return found
 
 
-@eqx.filter_jit
+@disk_cached_jit
 def period_doubled_start(doubled, u_star, monodromy, h, args, rtol, atol, max_newton):
     """A point of the period-doubled branch near a period-doubling point u_star: from
     u_star + h v, v the eigenvector of the multiplier nearest −1 of `monodromy` (M = P_x),

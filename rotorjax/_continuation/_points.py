@@ -14,6 +14,7 @@ from jaxtyping import Array, Float
 
 from .._limits import flag_variables, violations
 from .._params import NUMERIC_FIELDS, RotorParams, with_field
+from .._program_cache import disk_cached_jit
 from .._variables import AXIS_UNITS
 from .._vector_field import STATE_NAMES
 from ._arclength import continue_branch
@@ -99,7 +100,7 @@ def special_point_value(
     return _solve(residual, kind, u0, args, as_float(rtol), as_float(atol), max_steps)
 
 
-@eqx.filter_jit
+@disk_cached_jit
 def _solve(residual, kind, u0, args, rtol, atol, max_steps):
     solution = optx.root_find(_defining_system(residual, kind), optx.Newton(rtol=rtol, atol=atol),
                               u0, args=args, max_steps=max_steps)  # fmt: skip

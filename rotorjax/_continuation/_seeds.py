@@ -18,6 +18,7 @@ from jaxtyping import ArrayLike, Float
 from .._contact import DEFAULT_EPSILON
 from .._grid import check_axes
 from .._params import NUMERIC_FIELDS, RotorParams, with_field
+from .._program_cache import disk_cached_jit
 from .._simulate import check_omega, check_state
 from .._variables import AXIS_UNITS
 from .._vector_field import STATE_NAMES
@@ -182,7 +183,7 @@ class _OrbitOnly(eqx.Module):
         return self.residual(u, args)
 
 
-@eqx.filter_jit
+@disk_cached_jit
 def _branches(residual, args, u0, ds_max, max_points):
     """`continue_branch` of `_OrbitOnly(residual)` from every row of `u0` with its lane of
     `args` (every leaf stacked: one program serves any X with as many lanes), vmapped."""
