@@ -11,6 +11,7 @@ from jaxtyping import Array, ArrayLike, Bool, Complex, Float, Int
 from ._classify import N_LYAPUNOV
 from ._contact import SmoothContact
 from ._params import RotorParams
+from ._program_cache import disk_cached_jit
 from ._solution import Solution, status_from_optimistix
 from ._solver import SOLVER_DEFAULTS, AbstractFixedStep, FixedRK4, SolverConfig, scheme_for
 from ._solver._base import batched_like
@@ -90,7 +91,7 @@ def scheme_lyapunov_exponent(scheme, params, omega, y0, cfg, *, n_rev, n_discard
     return per_rev * omega / (2 * jnp.pi)
 
 
-@eqx.filter_jit
+@disk_cached_jit
 def _lyapunov_exponent(params, omega, y0, cfg, contact, n_rev, n_discard):
     scheme = map_scheme(contact, cfg.epsilon)
     return scheme_lyapunov_exponent(scheme, params, omega, y0, cfg, n_rev=n_rev,
@@ -219,7 +220,7 @@ class PeriodicOrbit(eqx.Module):
         return jnp.max(jnp.abs(self.multipliers)) < 1
 
 
-@eqx.filter_jit
+@disk_cached_jit
 def _find_periodic_orbit(params, omega, y_seed, cfg, contact, period, rtol, atol, max_steps):
     import optimistix as optx  # here, so that the exponents alone do not import it
 

@@ -295,6 +295,7 @@ _periodic_jit = disk_cached_jit(_periodic_point)
 _trajectory_jit = disk_cached_jit(_trajectory_point)
 _stroboscopic_jit = disk_cached_jit(_stroboscopic_points)
 _window_response_jit = disk_cached_jit(_window_response)
+_period_jit = disk_cached_jit(stroboscopic_period)
 
 
 # --- public API ----------------------------------------------------------------------------
@@ -371,7 +372,8 @@ def sensitivity(
     poincare = _stroboscopic_jit(params, omega, y0, transient)
     if not np.all(np.isfinite(np.asarray(poincare))):
         raise RuntimeError(f"the solve from y0 diverged at omega = {float(omega)} rad/s")
-    detected = int(stroboscopic_period(poincare))
+    detected = int(_period_jit(poincare))
+    y_last = poincare[-1]
     if method == "auto":
         method = "periodic" if detected else "trajectory"
     nan = jnp.asarray(jnp.nan)
@@ -381,7 +383,7 @@ def sensitivity(
         opts = _Options(wrt, response, period or detected or 1, steps_per_rev, 0, 0, max_steps,
                         rtol, atol, eps, width)  # fmt: skip
         r, gradient, theta, y_star, converged, max_multiplier = _periodic_jit(
-            params, omega, poincare[-1], opts
+            params, omega, y_last, opts
         )
         if not converged:
             warnings.warn(
@@ -406,7 +408,7 @@ def sensitivity(
 
     opts = _Options(wrt, response, 0, steps_per_rev, n_transient, n_record, max_steps, rtol,
                     atol, eps, width)  # fmt: skip
-    lam = lyapunov_exponent(params, omega, poincare[-1], n_rev=n_lyapunov,
+    lam = lyapunov_exponent(params, omega, y_last, n_rev=n_lyapunov,
                             steps_per_rev=steps_per_rev, epsilon=eps)  # fmt: skip
     if lam > chaos_threshold(omega, n_lyapunov):
         warnings.warn(
@@ -420,7 +422,7 @@ def sensitivity(
         r = _window_response_jit(params, omega, poincare[0], n_record, opts)[0]
         return Sensitivity(
             response, wrt, "trajectory", r, theta, jnp.full(len(wrt), jnp.nan),
-            jnp.asarray(detected), jnp.asarray(True), nan, lam, poincare[-1],
+            jnp.asarray(detected), jnp.asarray(True), nan, lam, y_last,
         )  # fmt: skip
     r, gradient, theta, y_end, ok = _trajectory_jit(params, omega, y0, opts)
     return Sensitivity(response, wrt, "trajectory", r, theta, gradient, jnp.asarray(detected),

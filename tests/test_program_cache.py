@@ -174,6 +174,23 @@ def test_a_continuation_inside_keep_programs_loads_its_programs_and_the_same_bra
     assert int(first.sizes["point"]) > 3 and first.identical(again)
 
 
+def test_a_lyapunov_exponent_inside_keep_programs_is_loaded_and_gives_the_same_bits(
+    tmp_path, caplog, new_process
+):
+    """`rotorjax sensitivity`'s chaos test (and `simulate --json`'s) is kept too."""
+    settings = dict(n_rev=6, n_discard=2, steps_per_rev=64)
+    y0 = jnp.asarray([2e-4, 1e-4, 0, 0, 0, 0, 0, 0], dtype=float)
+    expected = rj.lyapunov_exponent(rj.RotorParams(), 141.0, y0, **settings)
+    with keep_programs(tmp_path):
+        rj.lyapunov_exponent(rj.RotorParams(), 140.0, y0, **settings)
+    assert [name.split("-")[0] for name in _files(tmp_path)] == ["_lyapunov_exponent"]
+    _program_cache._LOADED.clear()
+    with keep_programs(tmp_path), CompileLog(caplog) as log:
+        kept = rj.lyapunov_exponent(rj.RotorParams(), 141.0, y0, **settings)
+    assert "jit(_lyapunov_exponent)" not in log.names
+    assert _bits(kept) == _bits(expected)
+
+
 LAPACK_SCRIPT = """
 import sys
 from pathlib import Path
