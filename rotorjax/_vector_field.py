@@ -121,13 +121,30 @@ def field_components(
     z1, y1, z2, y2, vz1, vy1, vz2, vy2 = y
     _, f_z, f_y = rub_forces(y, coeffs, contact, omega)
     cos_wt, sin_wt = forcing
-    unbalance = coeffs.m1 * coeffs.unbalance * omega**2
-    shaft = coeffs.k_eq + coeffs.alpha * (z1 * z1 + y1 * y1)
-    az1 = (unbalance * cos_wt - coeffs.c_eq * vz1 - shaft * z1 + f_z) * coeffs.inv_m1
-    ay1 = (unbalance * sin_wt - coeffs.c_eq * vy1 - shaft * y1 + f_y) * coeffs.inv_m1
-    az2 = (-coeffs.c_s * vz2 - coeffs.k_s * z2 - f_z) * coeffs.inv_m2
-    ay2 = (-coeffs.c_s * vy2 - coeffs.k_s * y2 - f_y) * coeffs.inv_m2
+    shaft = _shaft_stiffness(coeffs, z1, y1)
+    az1 = _disc_acceleration(coeffs, omega, shaft, z1, vz1, f_z, cos_wt)
+    ay1 = _disc_acceleration(coeffs, omega, shaft, y1, vy1, f_y, sin_wt)
+    az2 = _casing_acceleration(coeffs, z2, vz2, f_z)
+    ay2 = _casing_acceleration(coeffs, y2, vy2, f_y)
     return vz1, vy1, vz2, vy2, az1, ay1, az2, ay2
+
+
+def _shaft_stiffness(coeffs, z1, y1):
+    """k_eq + α r², the shaft's restoring force per displacement (N/m), Eq. (18)."""
+    return coeffs.k_eq + coeffs.alpha * (z1 * z1 + y1 * y1)
+
+
+def _disc_acceleration(coeffs, omega, shaft, x, v, force, phase):
+    """The disc's lines of Eq. (26) (m/s²), for one axis or for both as pairs: x, v and
+    `force` its displacement, velocity and rub force, `phase` cos ωt or sin ωt."""
+    unbalance = coeffs.m1 * coeffs.unbalance * omega**2
+    return (unbalance * phase - coeffs.c_eq * v - shaft * x + force) * coeffs.inv_m1
+
+
+def _casing_acceleration(coeffs, x, v, force):
+    """The casing's lines of Eq. (26) (m/s²), for one axis or both as pairs; it receives
+    −`force`."""
+    return (-coeffs.c_s * v - coeffs.k_s * x - force) * coeffs.inv_m2
 
 
 def coefficient_field(
@@ -147,15 +164,12 @@ def coefficient_field(
     """
     if forcing is None:
         forcing = (jnp.cos(omega * t), jnp.sin(omega * t))
-    position, velocity = y[:4], y[4:]
     _, f_z, f_y = rub_forces(y, coeffs, contact, omega)
     force = jnp.stack([f_z, f_y])
-    unbalance = coeffs.m1 * coeffs.unbalance * omega**2 * jnp.stack(forcing)
-    disc = position[:2]
-    shaft = coeffs.k_eq + coeffs.alpha * (disc[0] * disc[0] + disc[1] * disc[1])
-    disc_acc = (unbalance - coeffs.c_eq * velocity[:2] - shaft * disc + force) * coeffs.inv_m1
-    casing_acc = (-coeffs.c_s * velocity[2:] - coeffs.k_s * position[2:] - force) * coeffs.inv_m2
-    return jnp.concatenate([velocity, disc_acc, casing_acc])
+    shaft = _shaft_stiffness(coeffs, y[0], y[1])
+    disc = _disc_acceleration(coeffs, omega, shaft, y[:2], y[4:6], force, jnp.stack(forcing))
+    casing = _casing_acceleration(coeffs, y[2:4], y[6:], force)
+    return jnp.concatenate([y[4:], disc, casing])
 
 
 def vector_field(
