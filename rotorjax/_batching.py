@@ -44,20 +44,21 @@ def chunk_layout(total: int, n_devices: int, chunk_size: int | None = None) -> t
 
     Where `chunk_size` and `total` allow, the chunk is a multiple of `VECTOR_LANES`: XLA's CPU
     loops ran 1.3–2× slower a point on 201 points a device than on 200 (BENCHMARKS.md), and
-    the padding stays under `VECTOR_LANES` points per device and call. A chunk of more than
-    half a vector's lanes is padded to whole vectors even past a smaller `chunk_size`: a lane
-    past the last whole 256-bit vector runs in scalar code with other last bits (on AVX2, the
-    fifth of five). It holds at least two points where `chunk_size` allows: a batch of one
+    the padding stays under `VECTOR_LANES` points per device and call. A chunk of several
+    points is padded to whole vectors even past a smaller `chunk_size`: a lane past the last
+    whole 256-bit vector runs in scalar code with other last bits (on AVX2, the fifth of
+    five), and a loop compiled as one kernel (`ROTORJAX_CPU_LOOP_KERNELS`) rounds a chunk of
+    two otherwise. It holds at least two points where `chunk_size` allows: a batch of one
     compiles to another program, with other last bits.
     """
     limit = min(chunk_size or DEFAULT_CHUNK, total)
     lanes = VECTOR_LANES if limit >= VECTOR_LANES else 1
     limit -= limit % lanes
     n_calls = -(-total // (n_devices * limit))
-    chunk = -(-total // (n_devices * n_calls))
-    if chunk > VECTOR_LANES // 2:
+    chunk = max(-(-total // (n_devices * n_calls)), min(2, chunk_size or DEFAULT_CHUNK))
+    if chunk > 1:
         chunk = -(-chunk // VECTOR_LANES) * VECTOR_LANES
-    return max(chunk, min(2, chunk_size or DEFAULT_CHUNK)), n_calls
+    return chunk, n_calls
 
 
 def local_mesh() -> Mesh:

@@ -1,9 +1,11 @@
 """How rotorjax sets JAX up before it starts: every CPU core as a host device, 512-bit
-vectors on a CPU with AVX-512, and the command line's persistent compilation cache.
+vectors on a CPU with AVX-512, loops as single CPU kernels where asked, and the command
+line's persistent compilation cache.
 
 Nothing here changes JAX once its backend has started, and the user's own settings win:
-an `XLA_FLAGS` that already sets `--xla_force_host_platform_device_count` or
-`--xla_cpu_prefer_vector_width`, a `JAX_COMPILATION_CACHE_DIR`, or the variables below.
+an `XLA_FLAGS` that already sets `--xla_force_host_platform_device_count`,
+`--xla_cpu_prefer_vector_width` or `--xla_backend_extra_options`, a
+`JAX_COMPILATION_CACHE_DIR`, or the variables below.
 """
 
 import os
@@ -14,10 +16,18 @@ from pathlib import Path
 ENV_HOST_DEVICES = "ROTORJAX_HOST_DEVICES"
 #: `auto` (default: 512 where the CPU has AVX-512), a vector width in bits, or `off`.
 ENV_VECTOR_WIDTH = "ROTORJAX_CPU_VECTOR_WIDTH"
+#: `off` (default: XLA's own threshold), `on` (every loop one CPU kernel) or a byte threshold.
+ENV_LOOP_KERNELS = "ROTORJAX_CPU_LOOP_KERNELS"
 #: The command line's compilation cache folder, or `off`.
 ENV_CACHE_DIR = "ROTORJAX_CACHE_DIR"
 _DEVICE_FLAG = "--xla_force_host_platform_device_count"
 _VECTOR_FLAG = "--xla_cpu_prefer_vector_width"
+_EXTRA_OPTIONS_FLAG = "--xla_backend_extra_options"
+#: XLA's CPU compiler makes a while loop one kernel (`SmallWhileLoopHoistingPass`) when an
+#: iteration reads and writes fewer bytes than this option (default 1024).
+LOOP_KERNEL_OPTION = "xla_cpu_small_while_loop_byte_threshold"
+#: `on`'s threshold: every loop rotorjax runs, whatever its batch (2^40 bytes).
+LOOP_KERNEL_BYTES = 2**40
 _OFF = ("0", "off", "no", "false", "none")
 
 
@@ -63,7 +73,7 @@ def use_all_cores(environ=os.environ) -> int | None:
     return _add_xla_flag(environ, _DEVICE_FLAG, None if count == 1 else count)
 
 
-def _add_xla_flag(environ, flag: str, value: int | None) -> int | None:
+def _add_xla_flag(environ, flag: str, value: int | str | None) -> int | str | None:
     """Append `flag=value` to `XLA_FLAGS` (nothing for None); returns `value`."""
     if value is not None:
         environ["XLA_FLAGS"] = f"{environ.get('XLA_FLAGS', '')} {flag}={value}".strip()
@@ -105,6 +115,43 @@ def use_wide_vectors(environ=os.environ, avx512: bool | None = None) -> int | No
     if _VECTOR_FLAG in environ.get("XLA_FLAGS", "") or backend_started():
         return None
     return _add_xla_flag(environ, _VECTOR_FLAG, vector_width(environ, avx512))
+
+
+def loop_kernel_bytes(environ=os.environ) -> int | None:
+    """The byte threshold `ROTORJAX_CPU_LOOP_KERNELS` asks for (None, the default: leave
+    XLA's 1024). `on`: `LOOP_KERNEL_BYTES`. Below it XLA compiles a whole while loop as one
+    kernel, not as a kernel launch per fusion and step: one trajectory's event path ran 2.8×
+    faster and W9's smooth steps 1.13× on two devices (BENCHMARKS.md). The last bits change.
+    Not the default: with it, `jax.grad` of a continuation's grazing point (not under `jit`)
+    came out 1.5e-5 off its finite differences, for a reason not yet found."""
+    value = environ.get(ENV_LOOP_KERNELS, "off").strip().lower()
+    if value in ("", *_OFF):
+        return None
+    if value in ("on", "auto"):
+        return LOOP_KERNEL_BYTES
+    try:
+        threshold = int(value)
+    except ValueError:
+        threshold = -1
+    if threshold < 0:
+        raise ValueError(
+            f"{ENV_LOOP_KERNELS} = {value!r} is not allowed: must be 'off', 'on' or an "
+            "integer >= 0 (bytes)"
+        )
+    return threshold
+
+
+def use_loop_kernels(environ=os.environ) -> int | None:
+    """Where `ROTORJAX_CPU_LOOP_KERNELS` asks for it, make XLA's CPU compiler compile loops
+    as one kernel, before JAX's backend starts, unless the user's `XLA_FLAGS` already sets
+    `--xla_backend_extra_options`. Returns the byte threshold it set, or None. Other
+    backends ignore the option."""
+    if _EXTRA_OPTIONS_FLAG in environ.get("XLA_FLAGS", "") or backend_started():
+        return None
+    threshold = loop_kernel_bytes(environ)
+    if threshold is not None:
+        _add_xla_flag(environ, _EXTRA_OPTIONS_FLAG, f"{LOOP_KERNEL_OPTION}={threshold}")
+    return threshold
 
 
 def default_cache_dir(environ=os.environ) -> Path:

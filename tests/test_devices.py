@@ -18,18 +18,20 @@ import rotorjax as rj
 from rotorjax._batching import DEFAULT_CHUNK, VECTOR_LANES, chunk_layout
 from rotorjax._cli._main import PROGRAM_FOLDER
 from rotorjax._platform import (
+    LOOP_KERNEL_BYTES,
     cache_dir,
     cpu_has_avx512,
     host_device_count,
+    loop_kernel_bytes,
     use_all_cores,
     vector_width,
 )
 
 #: As hex floats: `bifurcation` (sharded fixed steps, exponents included), `grid` (sharded),
 #: an adaptive smooth `bifurcation` (sharded), an event-located exact one (sharded, its chunk
-#: of five lanes in lockstep) and an event-located grid study (the grid runner, sharded,
-#: chunks of two). The first two split their points into chunks of other sizes on one and
-#: two devices (`CHUNKS`); the event-located ones keep theirs.
+#: of five points, eight lanes, in lockstep) and an event-located grid study (the grid
+#: runner, sharded, chunks of two points). The first two split their points into chunks of
+#: other sizes on one and two devices (`CHUNKS`); the event-located ones keep theirs.
 SCRIPT = """
 import json, sys, tempfile
 from pathlib import Path
@@ -37,10 +39,10 @@ import jax, numpy as np, xarray as xr
 import rotorjax as rj
 from rotorjax._runner import run_grid_study
 hexes = lambda a: [float(v).hex() for v in np.asarray(a).ravel()]
-ds = rj.bifurcation(rj.RotorParams(), np.linspace(100, 200, 5), n_transient=10, n_record=4,
-                    samples_per_rev=64, n_lyapunov=5, batch_size=5)
-smooth = rj.grid(rj.RotorParams(), {"omega": [120.0, 140.0, 160.0], "k_s": [2e7, 3e7]},
-                 n_transient=5, n_record=2, samples_per_rev=64)
+ds = rj.bifurcation(rj.RotorParams(), np.linspace(100, 200, 16), n_transient=10, n_record=4,
+                    samples_per_rev=64, n_lyapunov=5, batch_size=16)
+smooth = rj.grid(rj.RotorParams(), {"omega": [120.0, 140.0, 160.0, 180.0],
+                 "k_s": [2e7, 3e7, 4e7, 5e7]}, n_transient=5, n_record=2, samples_per_rev=64)
 adaptive = rj.bifurcation(rj.RotorParams(), [150.0, 300.0, 400.0], adaptive=True, n_transient=2,
                           n_record=2, samples_per_rev=16, steps_per_rev=64, batch_size=1,
                           n_lyapunov=3, max_steps=20000)
@@ -71,7 +73,7 @@ print(json.dumps({"devices": len(jax.devices()), "study_devices": summary["devic
 """
 
 #: (points, chunk_size) of SCRIPT's `bifurcation` and `grid`.
-CHUNKS = {"bifurcation": (5, 5), "grid": (6, None)}
+CHUNKS = {"bifurcation": (16, 16), "grid": (16, None)}
 
 
 def _run(devices):
@@ -125,10 +127,10 @@ def test_chunk_layout_covers_every_point_in_the_fewest_calls(total, n_devices, c
     usable = limit - limit % lanes  # the largest chunk allowed
     assert n_calls * n_devices * chunk >= total  # every point
     assert (n_calls - 1) * n_devices * usable < total  # no fewer calls would do
-    # Past half a vector, whole vectors: one of VECTOR_LANES where the limit is smaller.
-    assert chunk <= max(usable, 2, VECTOR_LANES if chunk > VECTOR_LANES // 2 else 0)
+    # Several points: whole vectors, one of VECTOR_LANES where the limit is smaller.
+    assert chunk <= max(usable, VECTOR_LANES)
     assert chunk >= min(2, chunk_size or DEFAULT_CHUNK)
-    if chunk > VECTOR_LANES // 2:
+    if chunk > 1:
         assert chunk % VECTOR_LANES == 0
         assert n_calls * n_devices * chunk - total < n_calls * n_devices * VECTOR_LANES
 
@@ -189,7 +191,42 @@ def test_a_users_vector_width_wins():
     script = "import json, os, rotorjax; print(json.dumps({'flags': os.environ['XLA_FLAGS']}))"
     user = _run_with({"XLA_FLAGS": "--xla_cpu_prefer_vector_width=128",
                       "ROTORJAX_CPU_VECTOR_WIDTH": "512"}, script)  # fmt: skip
-    assert user["flags"] == "--xla_cpu_prefer_vector_width=128"
+    widths = [f for f in user["flags"].split() if f.startswith("--xla_cpu_prefer_vector_width")]
+    assert widths == ["--xla_cpu_prefer_vector_width=128"]
+
+
+def test_loop_kernels_follow_the_variable():
+    assert loop_kernel_bytes({}) is None  # XLA's own threshold
+    assert loop_kernel_bytes({"ROTORJAX_CPU_LOOP_KERNELS": "off"}) is None
+    assert loop_kernel_bytes({"ROTORJAX_CPU_LOOP_KERNELS": "on"}) == LOOP_KERNEL_BYTES
+    assert loop_kernel_bytes({"ROTORJAX_CPU_LOOP_KERNELS": "4096"}) == 4096
+    for bad in ("-1", "big"):
+        with pytest.raises(ValueError, match=f"ROTORJAX_CPU_LOOP_KERNELS = '{bad}'"):
+            loop_kernel_bytes({"ROTORJAX_CPU_LOOP_KERNELS": bad})
+
+
+#: Whether XLA made the step loop of a short solve one kernel (its hoisted call).
+LOOP_SCRIPT = """
+import json, os, jax, rotorjax as rj
+solve = jax.jit(lambda w: rj.simulate(rj.RotorParams(), w, n_transient=2, n_record=2))
+one_kernel = "xla_cpu_small_call" in solve.lower(140.0).compile().as_text()
+print(json.dumps({"flags": os.environ.get("XLA_FLAGS", ""), "one_kernel": one_kernel}))
+"""
+
+
+@pytest.mark.parametrize("setting", ["on", "off", None])
+def test_the_step_loop_is_one_kernel_where_asked(setting):
+    asked = {} if setting is None else {"ROTORJAX_CPU_LOOP_KERNELS": setting}
+    run = _run_with(asked, LOOP_SCRIPT)
+    assert run["one_kernel"] is (setting == "on")
+    assert ("xla_cpu_small_while_loop_byte_threshold" in run["flags"]) is (setting == "on")
+
+
+def test_a_users_backend_options_win():
+    user = "--xla_backend_extra_options=xla_cpu_small_while_loop_byte_threshold=0"
+    run = _run_with({"XLA_FLAGS": user, "ROTORJAX_CPU_LOOP_KERNELS": "on"}, LOOP_SCRIPT)
+    extra = [f for f in run["flags"].split() if f.startswith("--xla_backend_extra_options")]
+    assert extra == [user] and not run["one_kernel"]
 
 
 def test_cache_folder_follows_flag_then_variables():

@@ -15,7 +15,7 @@ from pathlib import Path
 import jax
 import numpy as np
 import pytest
-from helpers import SOLVER_PATHS
+from helpers import SOLVER_PATHS, run_on_host_devices
 
 import rotorjax as rj
 from rotorjax._solver._events import MIN_SOLVES_PER_REV, intervals_per_rev
@@ -158,3 +158,36 @@ def test_event_path_in_one_loop_agrees_with_its_two_parts():
     assert int(one[1].stats.changes) == int(two[1].stats.changes) > 0
     _agree_to_tolerance(one[0].strobes, np.asarray(two[0].strobes))
     _agree_to_tolerance(one[1].ys, np.asarray(two[1].ys))
+
+
+#: Every path as the recording runs it (its script), printed as one JSON line.
+RECORD_SCRIPT = """
+import json, sys
+sys.path[:0] = ["tests", "tests/data"]
+from record_solver_paths import record
+print(json.dumps(record()))
+"""
+
+
+@pytest.fixture(scope="module")
+def one_kernel_runs():
+    """Every path, each loop compiled as one kernel (`ROTORJAX_CPU_LOOP_KERNELS=on`)."""
+    return run_on_host_devices(RECORD_SCRIPT, 1, {"ROTORJAX_CPU_LOOP_KERNELS": "on"})["paths"]
+
+
+@pytest.mark.parametrize("path", ["smooth_rk4", "exact_located"])
+def test_loops_as_one_kernel_change_the_samples_far_less_than_the_step_does(path, one_kernel_runs):
+    # One kernel a loop rounds otherwise than a kernel per fusion (this process, the
+    # default): the last bits change. The difference must stay six orders below the
+    # scheme's own error, estimated by halving its step (it is about ten).
+
+    def samples(steps_per_rev):
+        sol = rj.simulate(rj.RotorParams(beta=0.0), OMEGA, y0=np.asarray(Y0),
+                          n_transient=N_TRANSIENT, n_record=N_RECORD,
+                          **{**PATHS[path], "steps_per_rev": steps_per_rev})  # fmt: skip
+        return np.asarray(sol.poincare).ravel()
+
+    default = samples(PATHS[path]["steps_per_rev"])
+    truncation = np.max(np.abs(samples(2 * PATHS[path]["steps_per_rev"]) - default))
+    difference = np.abs(_floats(one_kernel_runs[path]["poincare"]) - default)
+    assert np.max(difference) < 1e-6 * truncation
