@@ -275,6 +275,20 @@ def test_grazing_speed_gradient_matches_finite_differences_of_the_relocated_poin
     assert gradient < 0  # axial load softens the shaft: it touches at a lower speed
 
 
+def test_grazing_test_derivative_does_not_depend_on_which_tied_step_rounds_highest(branch):
+    # The synchronous orbit is a circle: every step's penetration is the largest to the last
+    # bits. Forward and reverse mode round otherwise; both must give the test's derivative.
+    from rotorjax._continuation._points import MapArgs, _defining_system, residual_from_attrs
+
+    index = int(np.flatnonzero(branch.special_type.values == "grazing")[0])
+    args = MapArgs.from_attrs(PARAMS, branch.attrs)
+    u = args.scale(jnp.asarray(branch.special_state.values[index]),
+                   float(branch.special_value.values[index]))  # fmt: skip
+    grazing = lambda u: _defining_system(residual_from_attrs(branch.attrs), "grazing")(u, args)[-1]  # noqa: E731
+    forward, reverse = jax.jacfwd(grazing)(u), jax.grad(grazing)(u)
+    np.testing.assert_allclose(forward, reverse, rtol=0, atol=1e-9 * np.max(np.abs(forward)))
+
+
 def test_special_point_value_refuses_a_branch_point_kind(branch):
     from rotorjax._continuation import special_point_value, switch_branch
 

@@ -53,8 +53,9 @@ class MapArgs(eqx.Module):
 
 class OrbitFeatures(eqx.Module):
     """Over one period of the orbit, sampled at every step: the disc's mean and largest
-    radius (m), the largest and smallest penetration p (m, Eq. 21) and the fraction of
-    steps in contact (p > 0)."""
+    radius (m), the largest and smallest penetration p (m, Eq. 21; each differentiated as
+    the mean over the samples tied with it, `TIE_FRACTION`) and the fraction of steps in
+    contact (p > 0)."""
 
     mean_radius: Float[Array, ""]
     max_radius: Float[Array, ""]
@@ -101,18 +102,21 @@ class PeriodicOrbitResidual(eqx.Module):
         cfg = SolverConfig(samples_per_rev=self.steps_per_rev, epsilon=args.epsilon)
         step, _ = self.scheme(args.epsilon).stepper(coeffs, omega, self.steps_per_rev, cfg)
 
+        tie = TIE_FRACTION * clearance
+
         def body(n, carry):
             state, total_r, max_r, max_p, min_p, in_contact = carry
             state = step(n, state)[0]
             radius = jnp.hypot(state[0], state[1])
             p = penetration(stack_state(state), clearance)
-            return (state, total_r + radius, jnp.maximum(max_r, radius), jnp.maximum(max_p, p),
-                    jnp.minimum(min_p, p), in_contact + (p > 0))  # fmt: skip
+            return (state, total_r + radius, jnp.maximum(max_r, radius), _extreme(max_p, p, tie),
+                    _extreme(min_p, -p, tie), in_contact + (p > 0))  # fmt: skip
 
         n_steps = self.period * self.steps_per_rev
-        init = (unstack_state(y), 0.0, -jnp.inf, -jnp.inf, jnp.inf, 0)
+        init = (unstack_state(y), 0.0, -jnp.inf, (-jnp.inf, 0, 0.0), (-jnp.inf, 0, 0.0), 0)
         state, total_r, max_r, max_p, min_p, in_contact = jax.lax.fori_loop(0, n_steps, body, init)
-        features = OrbitFeatures(total_r / n_steps, max_r, max_p, min_p, in_contact / n_steps)
+        features = OrbitFeatures(total_r / n_steps, max_r, _tied_value(max_p),
+                                 -_tied_value(min_p), in_contact / n_steps)  # fmt: skip
         return stack_state(state), features
 
     def with_aux(self, u, args: MapArgs) -> tuple[Float[Array, "8"], OrbitFeatures]:
@@ -122,6 +126,30 @@ class PeriodicOrbitResidual(eqx.Module):
 
     def __call__(self, u, args: MapArgs):
         return self.with_aux(u, args)[0]
+
+
+#: Samples of p within this fraction of δ0 of the orbit's extreme are ties (2.5e-15 m at
+#: Table 1's δ0): far above the rounding of a circular orbit's p (about 3e-18 m), far below
+#: the step-to-step change of p near the peak of any orbit that is not a circle.
+TIE_FRACTION = 1e-12
+
+
+def _extreme(carry, p, tie):
+    """The running maximum of p, with the count and the sum of the samples tied with it."""
+    top, count, total = carry
+    higher, tied = p > top + tie, jnp.abs(p - top) <= tie
+    count = jnp.where(higher, 1, jnp.where(tied, count + 1, count))
+    total = jnp.where(higher, p, jnp.where(tied, total + p, total))
+    return jnp.maximum(top, p), count, total
+
+
+def _tied_value(carry):
+    """The maximum itself, with the mean derivative of the samples tied with it: on a
+    circular orbit every step's p is the maximum to the last bits, and the derivative of
+    one of them, picked by rounding, would depend on it."""
+    top, count, total = carry
+    mean = total / count
+    return jax.lax.stop_gradient(top) + (mean - jax.lax.stop_gradient(mean))
 
 
 def grazing_test(features: OrbitFeatures):
