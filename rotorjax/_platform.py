@@ -122,10 +122,9 @@ def loop_kernel_bytes(environ=os.environ) -> int | None:
     XLA's 1024). `on`: `LOOP_KERNEL_BYTES`. Below it XLA compiles a whole while loop as one
     kernel, not as a kernel launch per fusion and step: one trajectory's event path ran 2.8×
     faster and W9's smooth steps 1.13× on two devices (BENCHMARKS.md). The last bits change.
-    Not the default yet: the grazing test of `continuation` (the largest penetration over an
-    orbit's steps) is a tie on the circular orbit it meets, broken by the last bits, so its
-    derivative follows whichever step rounds highest. With this option, `jax.grad` of a
-    grazing speed outside `jax.jit` came out 1.5e-5 off its finite differences."""
+    Not the default yet: REPRODUCTION.md's figures were made without it, and with it a batch
+    of two and a single run differ by more than `tests/test_compile.py` allows (4e-12 of a
+    small velocity, against 1e-12)."""
     value = environ.get(ENV_LOOP_KERNELS, "off").strip().lower()
     if value in ("", *_OFF):
         return None
