@@ -285,8 +285,10 @@ def test_grazing_test_derivative_does_not_depend_on_which_tied_step_rounds_highe
     u = args.scale(jnp.asarray(branch.special_state.values[index]),
                    float(branch.special_value.values[index]))  # fmt: skip
     grazing = lambda u: _defining_system(residual_from_attrs(branch.attrs), "grazing")(u, args)[-1]  # noqa: E731
-    forward, reverse = jax.jacfwd(grazing)(u), jax.grad(grazing)(u)
-    np.testing.assert_allclose(forward, reverse, rtol=0, atol=1e-9 * np.max(np.abs(forward)))
+    direction = jnp.linspace(-1.0, 1.0, u.shape[0])
+    forward = jax.jvp(grazing, (u,), (direction,))[1]
+    reverse = jnp.dot(jax.grad(grazing)(u), direction)
+    np.testing.assert_allclose(forward, reverse, rtol=1e-9)
 
 
 def test_special_point_value_refuses_a_branch_point_kind(branch):

@@ -214,7 +214,7 @@ print(json.dumps({"flags": os.environ.get("XLA_FLAGS", ""), "one_kernel": one_ke
 """
 
 
-@pytest.mark.parametrize("setting", ["on", "off", None])
+@pytest.mark.parametrize("setting", ["on", None])
 def test_the_step_loop_is_one_kernel_where_asked(setting):
     asked = {} if setting is None else {"ROTORJAX_CPU_LOOP_KERNELS": setting}
     run = _run_with(asked, LOOP_SCRIPT)

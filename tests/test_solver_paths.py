@@ -160,22 +160,28 @@ def test_event_path_in_one_loop_agrees_with_its_two_parts():
     _agree_to_tolerance(one[1].ys, np.asarray(two[1].ys))
 
 
-#: Every path as the recording runs it (its script), printed as one JSON line.
-RECORD_SCRIPT = """
+#: The fixed-step paths' samples as the recording's script makes them, as one JSON line.
+ONE_KERNEL_PATHS = ("smooth_rk4", "exact_located")
+RECORD_SCRIPT = f"""
 import json, sys
+import numpy as np
+import rotorjax as rj
 sys.path[:0] = ["tests", "tests/data"]
-from record_solver_paths import record
-print(json.dumps(record()))
+from helpers import SOLVER_PATHS
+from record_solver_paths import N_RECORD, N_TRANSIENT, OMEGA, Y0
+print(json.dumps({{name: [float(v).hex() for v in np.ravel(rj.simulate(
+    rj.RotorParams(beta=0.0), OMEGA, y0=np.asarray(Y0), n_transient=N_TRANSIENT,
+    n_record=N_RECORD, **SOLVER_PATHS[name]).poincare)] for name in {ONE_KERNEL_PATHS!r}}}))
 """
 
 
 @pytest.fixture(scope="module")
 def one_kernel_runs():
-    """Every path, each loop compiled as one kernel (`ROTORJAX_CPU_LOOP_KERNELS=on`)."""
-    return run_on_host_devices(RECORD_SCRIPT, 1, {"ROTORJAX_CPU_LOOP_KERNELS": "on"})["paths"]
+    """The fixed-step paths' samples, each loop one kernel (`ROTORJAX_CPU_LOOP_KERNELS=on`)."""
+    return run_on_host_devices(RECORD_SCRIPT, 1, {"ROTORJAX_CPU_LOOP_KERNELS": "on"})
 
 
-@pytest.mark.parametrize("path", ["smooth_rk4", "exact_located"])
+@pytest.mark.parametrize("path", ONE_KERNEL_PATHS)
 def test_loops_as_one_kernel_change_the_samples_far_less_than_the_step_does(path, one_kernel_runs):
     # One kernel a loop rounds otherwise than a kernel per fusion (this process, the
     # default): the last bits change. The difference must stay six orders below the
@@ -189,5 +195,5 @@ def test_loops_as_one_kernel_change_the_samples_far_less_than_the_step_does(path
 
     default = samples(PATHS[path]["steps_per_rev"])
     truncation = np.max(np.abs(samples(2 * PATHS[path]["steps_per_rev"]) - default))
-    difference = np.abs(_floats(one_kernel_runs[path]["poincare"]) - default)
+    difference = np.abs(_floats(one_kernel_runs[path]) - default)
     assert np.max(difference) < 1e-6 * truncation
