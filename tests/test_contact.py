@@ -324,8 +324,14 @@ def test_force_per_distance_is_the_law_of_the_distance_and_its_quotient(
             np.testing.assert_array_equal(g, e)
 
 
+#: Tangent components, 0 or of normal size: XLA's CPU code flushes subnormal results to 0
+#: (2.5e-3 × 4.9e-306 gives 0, not 1.2e-308), so a tangent of 1e-306 underflows in one
+#: order of the products and not in another.
+NORMAL_TANGENTS = st.floats(-1, 1).filter(lambda t: t == 0 or abs(t) >= 1e-100)
+
+
 @settings(max_examples=200, deadline=None)
-@given(**contact_points, tangent=st.lists(st.floats(-1, 1), min_size=3, max_size=3),
+@given(**contact_points, tangent=st.lists(NORMAL_TANGENTS, min_size=3, max_size=3),
        eps=st.floats(1e-8, 1e-5))  # fmt: skip
 def test_written_derivative_of_force_per_distance_equals_autodiff(
     penetration, angle, E, tangent, eps
