@@ -119,7 +119,7 @@ def measure(steps=4000):
     import rotorjax as rj
 
     from .fused_ops import count
-    from .profile import _steps
+    from .profile import N_STEPS, _steps
 
     x = jnp.linspace(0.5, 1.5, LANES)
     roof_loop, roof_ops = _roof_loop(steps)
@@ -130,12 +130,11 @@ def measure(steps=4000):
     y0 = jnp.zeros((LANES, 8)).at[:, 0].set(2.6e-3)
     w9 = jax.jit(_steps(rj.SmoothContact(), True))
     w9_s = _seconds(w9, omegas, y0, repeats=3)
-    w9_steps = 2000  # benchmarks.profile.N_STEPS
     fusions, lines, _ = count()
     fused = sum(lines.values())
     jaxpr = jax.make_jaxpr(_steps(rj.SmoothContact(), True))(omegas[:1], y0[:1]).jaxpr
     needed = _body_equations(jaxpr)
-    per_step = w9_s / w9_steps
+    per_step = w9_s / N_STEPS
 
     kernel_loop = _kernel_loop(steps)
     xs = tuple(jnp.full((8,), 1.0) for _ in range(KERNELS))

@@ -128,7 +128,7 @@ def loop_kernel_bytes(environ=os.environ) -> int | None:
     value = environ.get(ENV_LOOP_KERNELS, "off").strip().lower()
     if value in ("", *_OFF):
         return None
-    if value in ("on", "auto"):
+    if value == "on":
         return LOOP_KERNEL_BYTES
     try:
         threshold = int(value)
