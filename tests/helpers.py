@@ -21,6 +21,17 @@ def assert_significant(actual, desired, digits=6):
     np.testing.assert_array_less(np.abs(actual - desired), 0.55 * unit)
 
 
+def assert_agree_to_scale(actual, desired, rtol):
+    """Assert that states (..., 8) agree to `rtol` of their largest size, displacements (m)
+    and velocities (m/s) each: the error of a solve is relative to the trajectory's scale,
+    not to each element (a component near zero carries the same absolute error)."""
+    actual = np.asarray(actual, dtype=float).reshape(-1, 8)
+    desired = np.asarray(desired, dtype=float).reshape(-1, 8)
+    for part in (slice(0, 4), slice(4, 8)):
+        scale = np.max(np.abs(desired[:, part]))
+        np.testing.assert_allclose(actual[:, part], desired[:, part], rtol=0, atol=rtol * scale)
+
+
 def run_on_host_devices(script: str, devices: int, environ: dict | None = None) -> dict:
     """`python -c script` in a fresh process with `devices` host devices (rotorjax's own
     `ROTORJAX_HOST_DEVICES`, no `XLA_FLAGS` unless `environ` gives one) and the variables

@@ -5,7 +5,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
-from helpers import SCHEMES, SOLVER_PATHS, CompileLog
+from helpers import SCHEMES, SOLVER_PATHS, CompileLog, assert_agree_to_scale
 
 import rotorjax as rj
 from rotorjax._solver import SolverConfig, scheme_for
@@ -50,18 +50,22 @@ def test_the_contact_fraction_is_in_0_1_on_every_path_in_full_contact(path):
 @pytest.mark.parametrize("path", list(SOLVER_PATHS))
 def test_simulate_under_vmap_equals_single_runs(path):
     settings = {**SOLVER_PATHS[path], **SHORT}
-    # Fixed steps agree to rounding. Adaptive steps are chosen from error estimates that
-    # vectorized code rounds differently in the last bits, so a batch and a single run
-    # take different steps and agree to the solve's tolerance (rtol 1e-10, atol 1e-13 m),
-    # not to rounding.
+    # A batch and a single run are two programs, which XLA may round differently in the
+    # last bits (what shares a kernel decides where a*b + c becomes one FMA). Fixed steps
+    # then agree to rounding: 1e-12 of the trajectory's scale (3e-16 m/s of 0.33 m/s
+    # seen where one kernel runs each loop). Adaptive steps are chosen from error
+    # estimates, so the two take different steps and agree to the solve's tolerance
+    # (rtol 1e-10): 4e-12 of the scale seen. Each relative to the scale of displacements
+    # and of velocities, not of each element: a velocity of 2e-5 m/s near a turning
+    # point carries the whole trajectory's absolute error.
     adaptive = rj.SolverConfig(**settings).is_adaptive
-    rtol, atol = (1e-9, 1e-12) if adaptive else (1e-12, 1e-18)
+    rtol = 1e-9 if adaptive else 1e-12
     params = rj.RotorParams()
     omegas = jnp.array([138.0, 142.0])
     batch = jax.vmap(lambda w: rj.simulate(params, w, y0=Y0, **settings))(omegas)
     for i, omega in enumerate(omegas):
         single = rj.simulate(params, omega, y0=Y0, **settings)
-        np.testing.assert_allclose(batch.poincare[i], single.poincare, rtol=rtol, atol=atol)
+        assert_agree_to_scale(batch.poincare[i], single.poincare, rtol=rtol)
         assert int(batch.n_contact_changes[i]) == int(single.n_contact_changes)
         assert float(single.max_penetration) > 0  # it rubs
 

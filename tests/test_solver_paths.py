@@ -15,7 +15,7 @@ from pathlib import Path
 import jax
 import numpy as np
 import pytest
-from helpers import SOLVER_PATHS, run_on_host_devices
+from helpers import SOLVER_PATHS, assert_agree_to_scale, run_on_host_devices
 
 import rotorjax as rj
 from rotorjax._solver._events import MIN_SOLVES_PER_REV, intervals_per_rev
@@ -47,14 +47,6 @@ def path_run(request):
 EVENT_PATHS = ("exact_events", "smooth_then_exact_events")
 
 
-def _agree_to_tolerance(actual, desired, rtol=1e-10):
-    """Displacements and velocities each to `rtol` (the solve's) of their largest size."""
-    actual, desired = np.asarray(actual).reshape(-1, 8), desired.reshape(-1, 8)
-    for part in (slice(0, 4), slice(4, 8)):
-        scale = np.max(np.abs(desired[:, part]))
-        np.testing.assert_allclose(actual[:, part], desired[:, part], rtol=0, atol=rtol * scale)
-
-
 def _agree(actual, desired):
     if SAME_JAX:
         np.testing.assert_array_equal(actual, desired)
@@ -65,8 +57,10 @@ def _agree(actual, desired):
 def test_poincare_samples_are_unchanged(path_run):
     name, golden, sol = path_run
     if name in EVENT_PATHS:
-        _agree_to_tolerance(sol.poincare, _floats(golden["poincare"]))
-        _agree_to_tolerance(sol.transient_poincare, _floats(golden["transient_poincare"]))
+        assert_agree_to_scale(sol.poincare, _floats(golden["poincare"]), rtol=1e-10)
+        assert_agree_to_scale(
+            sol.transient_poincare, _floats(golden["transient_poincare"]), rtol=1e-10
+        )
         return
     _agree(np.asarray(sol.poincare).ravel(), _floats(golden["poincare"]))
     _agree(np.asarray(sol.transient_poincare).ravel(), _floats(golden["transient_poincare"]))
@@ -156,8 +150,8 @@ def test_event_path_in_one_loop_agrees_with_its_two_parts():
     two = AbstractScheme.run(scheme, coeffs, jax.numpy.asarray(OMEGA), y0, cfg)
     assert type(scheme).run is not AbstractScheme.run
     assert int(one[1].stats.changes) == int(two[1].stats.changes) > 0
-    _agree_to_tolerance(one[0].strobes, np.asarray(two[0].strobes))
-    _agree_to_tolerance(one[1].ys, np.asarray(two[1].ys))
+    assert_agree_to_scale(one[0].strobes, np.asarray(two[0].strobes), rtol=1e-10)
+    assert_agree_to_scale(one[1].ys, np.asarray(two[1].ys), rtol=1e-10)
 
 
 #: The fixed-step paths' samples as the recording's script makes them, as one JSON line.
