@@ -19,7 +19,7 @@ from ._platform import use_wide_vectors as _use_wide_vectors
 
 _use_all_cores()  # every core a host device, if JAX has not started (see README)
 _use_wide_vectors()  # 512-bit vectors on a CPU with AVX-512, likewise
-_use_loop_kernels()  # loops as single CPU kernels, where ROTORJAX_CPU_LOOP_KERNELS asks
+_use_loop_kernels()  # every loop one CPU kernel, unless ROTORJAX_CPU_LOOP_KERNELS=off
 
 import jax as _jax
 

@@ -47,9 +47,9 @@ def chunk_layout(total: int, n_devices: int, chunk_size: int | None = None) -> t
     the padding stays under `VECTOR_LANES` points per device and call. A chunk of several
     points is padded to whole vectors even past a smaller `chunk_size`: a lane past the last
     whole 256-bit vector runs in scalar code with other last bits (on AVX2, the fifth of
-    five), and a loop compiled as one kernel (`ROTORJAX_CPU_LOOP_KERNELS`) rounds a chunk of
-    two otherwise. It holds at least two points where `chunk_size` allows: a batch of one
-    compiles to another program, with other last bits.
+    five), and a loop compiled as one kernel (the default, `ROTORJAX_CPU_LOOP_KERNELS`)
+    rounds a chunk of two otherwise. It holds at least two points where `chunk_size`
+    allows: a batch of one compiles to another program, with other last bits.
     """
     limit = min(chunk_size or DEFAULT_CHUNK, total)
     lanes = VECTOR_LANES if limit >= VECTOR_LANES else 1

@@ -1,6 +1,6 @@
 """How rotorjax sets JAX up before it starts: every CPU core as a host device, 512-bit
-vectors on a CPU with AVX-512, loops as single CPU kernels where asked, and the command
-line's persistent compilation cache.
+vectors on a CPU with AVX-512, every loop one CPU kernel, and the command line's persistent
+compilation cache.
 
 Nothing here changes JAX once its backend has started, and the user's own settings win:
 an `XLA_FLAGS` that already sets `--xla_force_host_platform_device_count`,
@@ -16,7 +16,7 @@ from pathlib import Path
 ENV_HOST_DEVICES = "ROTORJAX_HOST_DEVICES"
 #: `auto` (default: 512 where the CPU has AVX-512), a vector width in bits, or `off`.
 ENV_VECTOR_WIDTH = "ROTORJAX_CPU_VECTOR_WIDTH"
-#: `off` (default: XLA's own threshold), `on` (every loop one CPU kernel) or a byte threshold.
+#: `on` (default: every loop one CPU kernel), `off` (XLA's own threshold) or a byte threshold.
 ENV_LOOP_KERNELS = "ROTORJAX_CPU_LOOP_KERNELS"
 #: The command line's compilation cache folder, or `off`.
 ENV_CACHE_DIR = "ROTORJAX_CACHE_DIR"
@@ -118,14 +118,12 @@ def use_wide_vectors(environ=os.environ, avx512: bool | None = None) -> int | No
 
 
 def loop_kernel_bytes(environ=os.environ) -> int | None:
-    """The byte threshold `ROTORJAX_CPU_LOOP_KERNELS` asks for (None, the default: leave
-    XLA's 1024). `on`: `LOOP_KERNEL_BYTES`. Below it XLA compiles a whole while loop as one
-    kernel, not as a kernel launch per fusion and step: one trajectory's event path ran 2.8×
-    faster and W9's smooth steps 1.13× on two devices (BENCHMARKS.md). The last bits change.
-    Not the default yet: REPRODUCTION.md's figures were made without it, and with it a batch
-    of two and a single run differ by more than `tests/test_compile.py` allows (4e-12 of a
-    small velocity, against 1e-12)."""
-    value = environ.get(ENV_LOOP_KERNELS, "off").strip().lower()
+    """The byte threshold `ROTORJAX_CPU_LOOP_KERNELS` asks for (None: leave XLA's 1024).
+    `on`, the default: `LOOP_KERNEL_BYTES`. Below it XLA compiles a whole while loop as one
+    kernel, not as a kernel launch per fusion and step: one trajectory's event path runs
+    about 3× faster and W9's smooth steps 1.13× on two devices (BENCHMARKS.md). What shares
+    a kernel decides where a*b + c becomes one FMA, so `off` changes the last bits."""
+    value = environ.get(ENV_LOOP_KERNELS, "on").strip().lower()
     if value in ("", *_OFF):
         return None
     if value == "on":
@@ -143,8 +141,8 @@ def loop_kernel_bytes(environ=os.environ) -> int | None:
 
 
 def use_loop_kernels(environ=os.environ) -> int | None:
-    """Where `ROTORJAX_CPU_LOOP_KERNELS` asks for it, make XLA's CPU compiler compile loops
-    as one kernel, before JAX's backend starts, unless the user's `XLA_FLAGS` already sets
+    """Make XLA's CPU compiler compile loops as one kernel, before JAX's backend starts,
+    unless `ROTORJAX_CPU_LOOP_KERNELS` says `off` or the user's `XLA_FLAGS` already sets
     `--xla_backend_extra_options`. Returns the byte threshold it set, or None. Other
     backends ignore the option."""
     if _EXTRA_OPTIONS_FLAG in environ.get("XLA_FLAGS", "") or backend_started():

@@ -196,8 +196,8 @@ def test_a_users_vector_width_wins():
 
 
 def test_loop_kernels_follow_the_variable():
-    assert loop_kernel_bytes({}) is None  # XLA's own threshold
-    assert loop_kernel_bytes({"ROTORJAX_CPU_LOOP_KERNELS": "off"}) is None
+    assert loop_kernel_bytes({}) == LOOP_KERNEL_BYTES  # the default: every loop
+    assert loop_kernel_bytes({"ROTORJAX_CPU_LOOP_KERNELS": "off"}) is None  # XLA's own
     assert loop_kernel_bytes({"ROTORJAX_CPU_LOOP_KERNELS": "on"}) == LOOP_KERNEL_BYTES
     assert loop_kernel_bytes({"ROTORJAX_CPU_LOOP_KERNELS": "4096"}) == 4096
     for bad in ("-1", "big"):
@@ -214,17 +214,17 @@ print(json.dumps({"flags": os.environ.get("XLA_FLAGS", ""), "one_kernel": one_ke
 """
 
 
-@pytest.mark.parametrize("setting", ["on", None])
-def test_the_step_loop_is_one_kernel_where_asked(setting):
+@pytest.mark.parametrize("setting", [None, "off"])
+def test_the_step_loop_is_one_kernel_unless_turned_off(setting):
     asked = {} if setting is None else {"ROTORJAX_CPU_LOOP_KERNELS": setting}
     run = _run_with(asked, LOOP_SCRIPT)
-    assert run["one_kernel"] is (setting == "on")
-    assert ("xla_cpu_small_while_loop_byte_threshold" in run["flags"]) is (setting == "on")
+    assert run["one_kernel"] is (setting is None)
+    assert ("xla_cpu_small_while_loop_byte_threshold" in run["flags"]) is (setting is None)
 
 
 def test_a_users_backend_options_win():
     user = "--xla_backend_extra_options=xla_cpu_small_while_loop_byte_threshold=0"
-    run = _run_with({"XLA_FLAGS": user, "ROTORJAX_CPU_LOOP_KERNELS": "on"}, LOOP_SCRIPT)
+    run = _run_with({"XLA_FLAGS": user}, LOOP_SCRIPT)  # rotorjax's default is on
     extra = [f for f in run["flags"].split() if f.startswith("--xla_backend_extra_options")]
     assert extra == [user] and not run["one_kernel"]
 

@@ -1,11 +1,14 @@
 """Every solver path gives the Poincaré samples it gave before the solver family was made
 (`tests/data/solver_paths_before_refactor.json`, recorded by `record_solver_paths.py`).
 
-With the JAX version of the recording the fixed-step samples must agree to the last bit;
-with another one XLA may fuse differently, and they must agree to 1e-12 relative. The
-event-located paths have since changed how they step (one step loop, restarted only at
-contact changes, where the recording restarted a solve 16 times a revolution), so they must
-agree to their tolerance: `rtol` of the trajectory's scale.
+With the JAX version of the recording the fixed-step samples must agree to the last bit,
+in the recording's setting (a kernel launch per fusion and step, `ROTORJAX_CPU_LOOP_KERNELS
+=off`, in a fresh process); with another JAX XLA may fuse differently, and they must agree
+to 1e-12 relative. In today's default (each loop one kernel) they must differ from the
+recording by far less than the step's own error. The event-located paths have since changed
+how they step (one step loop, restarted only at contact changes, where the recording
+restarted a solve 16 times a revolution), so they must agree to their tolerance: `rtol` of
+the trajectory's scale.
 """
 
 import json
@@ -21,7 +24,7 @@ import rotorjax as rj
 from rotorjax._solver._events import MIN_SOLVES_PER_REV, intervals_per_rev
 
 sys.path.insert(0, str(Path(__file__).parent / "data"))
-from record_solver_paths import N_RECORD, N_TRANSIENT, OMEGA, Y0
+from record_solver_paths import N_RECORD, N_TRANSIENT, OMEGA, Y0, run, summary
 
 PATHS = SOLVER_PATHS
 
@@ -35,16 +38,33 @@ def _floats(hexes):
     return np.array([float.fromhex(h) for h in hexes])
 
 
-@pytest.fixture(scope="module", params=list(PATHS))
-def path_run(request):
-    settings = PATHS[request.param]
-    sol = rj.simulate(rj.RotorParams(), OMEGA, y0=np.asarray(Y0), n_transient=N_TRANSIENT,
-                      n_record=N_RECORD, **settings)  # fmt: skip
-    return request.param, GOLDEN["paths"][request.param], sol
-
-
 #: The paths whose samples come from the event-located adaptive solve.
 EVENT_PATHS = ("exact_events", "smooth_then_exact_events")
+#: The fixed-step paths: their last bits depend on what shares a kernel, so they are held to
+#: the recording in the recording's setting.
+FIXED_PATHS = ("smooth_rk4", "exact_located", "paper", "smooth_then_exact_located")
+RECORDED_SETTING = {"ROTORJAX_CPU_LOOP_KERNELS": "off"}
+#: `record_solver_paths.record` of the fixed-step paths, as one JSON line.
+RECORD_SCRIPT = f"""
+import json, sys
+sys.path[:0] = ["tests", "tests/data"]
+from record_solver_paths import record
+print(json.dumps(record({FIXED_PATHS!r})["paths"]))
+"""
+
+
+@pytest.fixture(scope="module")
+def recorded_setting_runs():
+    """The fixed-step paths' summaries in the recording's setting, from a fresh process."""
+    return run_on_host_devices(RECORD_SCRIPT, 1, RECORDED_SETTING)
+
+
+@pytest.fixture(scope="module", params=list(PATHS))
+def path_run(request, recorded_setting_runs):
+    """(path, its recording, its summary: in the recording's setting where it is fixed-step)."""
+    name = request.param
+    record = recorded_setting_runs[name] if name in FIXED_PATHS else summary(run(name))
+    return name, GOLDEN["paths"][name], record
 
 
 def _agree(actual, desired):
@@ -55,30 +75,30 @@ def _agree(actual, desired):
 
 
 def test_poincare_samples_are_unchanged(path_run):
-    name, golden, sol = path_run
-    if name in EVENT_PATHS:
-        assert_agree_to_scale(sol.poincare, _floats(golden["poincare"]), rtol=1e-10)
-        assert_agree_to_scale(
-            sol.transient_poincare, _floats(golden["transient_poincare"]), rtol=1e-10
-        )
-        return
-    _agree(np.asarray(sol.poincare).ravel(), _floats(golden["poincare"]))
-    _agree(np.asarray(sol.transient_poincare).ravel(), _floats(golden["transient_poincare"]))
+    name, golden, record = path_run
+    for samples in ("poincare", "transient_poincare"):
+        actual, desired = _floats(record[samples]), _floats(golden[samples])
+        if name in EVENT_PATHS:
+            assert_agree_to_scale(actual, desired, rtol=1e-10)
+        else:
+            _agree(actual, desired)
 
 
 def test_contact_diagnostics_are_unchanged(path_run):
-    path, golden, sol = path_run
-    assert int(sol.status) == golden["status"] == 0
-    assert int(sol.n_contact_changes) == golden["n_contact_changes"] > 0
+    path, golden, record = path_run
+    assert record["status"] == golden["status"] == 0
+    assert record["n_contact_changes"] == golden["n_contact_changes"] > 0
+    value = {name: float.fromhex(record[name]) for name in
+             ("contact_fraction", "max_penetration", "first_contact_time")}  # fmt: skip
     if path in EVENT_PATHS:
         # The change times to the solve's rtol; the window's share in contact to 1e-9.
         first = float.fromhex(golden["first_contact_time"])
-        np.testing.assert_allclose(float(sol.first_contact_time), first, rtol=1e-10)
+        np.testing.assert_allclose(value["first_contact_time"], first, rtol=1e-10)
         share = float.fromhex(golden["contact_fraction"])
-        np.testing.assert_allclose(float(sol.contact_fraction), share, rtol=0, atol=1e-9)
+        np.testing.assert_allclose(value["contact_fraction"], share, rtol=0, atol=1e-9)
         return
-    for name in ("contact_fraction", "max_penetration", "first_contact_time"):
-        _agree(np.asarray(getattr(sol, name)), float.fromhex(golden[name]))
+    for name in value:
+        _agree(np.asarray(value[name]), float.fromhex(golden[name]))
 
 
 @pytest.mark.parametrize("samples_per_rev", [1, 3, 4, 16, 17, 32, 256])
@@ -154,40 +174,17 @@ def test_event_path_in_one_loop_agrees_with_its_two_parts():
     assert_agree_to_scale(one[1].ys, np.asarray(two[1].ys), rtol=1e-10)
 
 
-#: The fixed-step paths' samples as the recording's script makes them, as one JSON line.
-ONE_KERNEL_PATHS = ("smooth_rk4", "exact_located")
-RECORD_SCRIPT = f"""
-import json, sys
-import numpy as np
-import rotorjax as rj
-sys.path[:0] = ["tests", "tests/data"]
-from helpers import SOLVER_PATHS
-from record_solver_paths import N_RECORD, N_TRANSIENT, OMEGA, Y0
-print(json.dumps({{name: [float(v).hex() for v in np.ravel(rj.simulate(
-    rj.RotorParams(beta=0.0), OMEGA, y0=np.asarray(Y0), n_transient=N_TRANSIENT,
-    n_record=N_RECORD, **SOLVER_PATHS[name]).poincare)] for name in {ONE_KERNEL_PATHS!r}}}))
-"""
-
-
-@pytest.fixture(scope="module")
-def one_kernel_runs():
-    """The fixed-step paths' samples, each loop one kernel (`ROTORJAX_CPU_LOOP_KERNELS=on`)."""
-    return run_on_host_devices(RECORD_SCRIPT, 1, {"ROTORJAX_CPU_LOOP_KERNELS": "on"})
-
-
-@pytest.mark.parametrize("path", ONE_KERNEL_PATHS)
-def test_loops_as_one_kernel_change_the_samples_far_less_than_the_step_does(path, one_kernel_runs):
-    # One kernel a loop rounds otherwise than a kernel per fusion (this process, the
-    # default): the last bits change. The difference must stay six orders below the
-    # scheme's own error, estimated by halving its step (it is about ten).
-
-    def samples(steps_per_rev):
-        sol = rj.simulate(rj.RotorParams(beta=0.0), OMEGA, y0=np.asarray(Y0),
-                          n_transient=N_TRANSIENT, n_record=N_RECORD,
-                          **{**PATHS[path], "steps_per_rev": steps_per_rev})  # fmt: skip
-        return np.asarray(sol.poincare).ravel()
-
-    default = samples(PATHS[path]["steps_per_rev"])
-    truncation = np.max(np.abs(samples(2 * PATHS[path]["steps_per_rev"]) - default))
-    difference = np.abs(_floats(one_kernel_runs[path]) - default)
+@pytest.mark.parametrize("path", ("smooth_rk4", "exact_located"))
+def test_loops_as_one_kernel_change_the_samples_far_less_than_the_step_does(
+    path, recorded_setting_runs
+):
+    # Today's default, each loop one kernel (this process), rounds otherwise than the
+    # recording's kernel per fusion: the last bits change (1e-15 m seen). The difference
+    # must stay six orders below the scheme's own error, estimated by halving its step (it
+    # is about ten).
+    steps = PATHS[path]["steps_per_rev"]
+    default = np.asarray(run(path).poincare).ravel()
+    truncation = np.max(np.abs(np.asarray(run(path, steps_per_rev=2 * steps).poincare).ravel()
+                               - default))  # fmt: skip
+    difference = np.abs(_floats(recorded_setting_runs[path]["poincare"]) - default)
     assert np.max(difference) < 1e-6 * truncation
