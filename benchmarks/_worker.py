@@ -82,7 +82,7 @@ def _jax_impl(spec, omegas):
         kwargs.update(contact=mode, steps_per_rev=W9["steps"])
     elif mode == "exact":  # fixed RK4 steps, each contact change located and stepped to
         kwargs.update(contact="exact", adaptive=False, steps_per_rev=W9["steps"])
-    else:  # exact-adaptive: Tsit5 with diffrax events, one stretch per revolution
+    else:  # exact-adaptive: the event path (Dopri8 steps, each contact change located)
         kwargs.update(contact="exact", adaptive=True, max_events=64)
 
     def one(x):

@@ -10,7 +10,7 @@ chunk, to the last bit, as long as every chunk holds at least two points: a batc
 compiles to another program, whose last bits differ.
 
 Lanes that run in lockstep (the event path: a lane's contact change makes every lane's
-Tsit5 step evaluate its first stage afresh, which may change their last bits) are chunked
+Dopri8 step evaluate its first stage afresh, which may change their last bits) are chunked
 as on one device whatever the number of devices (`lockstep=True`), so that each chunk holds
 the same points on any number of devices, and their results still do not depend on it.
 """
@@ -147,7 +147,7 @@ def map_in_chunks(
 def runs_in_lockstep(cfg) -> bool:
     """Whether the lanes of a batch of `SolverConfig` `cfg`'s solves may change each other's
     last bits: the event-located exact ones (under `vmap`, a lane's contact change makes
-    Tsit5 evaluate every lane's first stage afresh, diffrax's `made_jump`). A chunk of them
+    Dopri8 evaluate every lane's first stage afresh, diffrax's `made_jump`). A chunk of them
     runs as long as its lane with the most steps."""
     return cfg.is_adaptive and cfg.contact in ("exact", "smooth_then_exact")
 

@@ -155,7 +155,7 @@ def simulate(
           Tsit5 with PID control (`adaptive=True`; `rtol`, `atol`, `max_steps` in all,
           default 1000 per revolution);
         - `"exact"`: Eq. (20) as written, every contact onset and loss located. By default
-          (`adaptive=None` or `True`) Tsit5 steps with PID control (diffrax) from start to
+          (`adaptive=None` or `True`) Dopri8 steps with PID control (diffrax) from start to
           end, each change located to `root_tol` (s) on the step that crosses it, where the
           next step starts; at most `max_events` − 1 changes and `max_steps` (default 4096)
           steps per interval (a sample interval, or a 16th of a revolution). With

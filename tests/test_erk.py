@@ -1,4 +1,4 @@
-"""The event path's written-out Tsit5 step against diffrax's own `Tsit5.step`."""
+"""The event path's written-out step (Dopri8) against diffrax's own `Dopri8.step`."""
 
 import diffrax
 import jax
@@ -7,7 +7,8 @@ import numpy as np
 import pytest
 
 import rotorjax as rj
-from rotorjax._solver._tsit5 import tsit5_step
+from rotorjax._solver._erk import erk_step
+from rotorjax._solver._events import EVENT_SOLVER
 from rotorjax._vector_field import Coefficients, coefficient_field
 
 OMEGA = 140.0
@@ -18,29 +19,36 @@ Y_RUB = np.concatenate([2.6e-3 * DIRECTION, -5e-5 * DIRECTION, [0.1, -0.2, 0.01,
 STATES = {"rub": Y_RUB, "free": Y_RUB * np.array([0.5] * 4 + [1.0] * 4)}
 
 
+SOLVER = EVENT_SOLVER()
+
+
 def field(t, y):
     return coefficient_field(t, y, COEFFS, OMEGA, rj.ExactContact())
 
 
+def written_out_step(t0, t1, y0, solver_state, made_jump):
+    return erk_step(SOLVER.tableau, field, t0, t1, y0, solver_state, made_jump)
+
+
 def diffrax_step(t0, t1, y0, solver_state, made_jump):
     term = diffrax.ODETerm(lambda t, y, args: field(t, y))
-    return diffrax.Tsit5().step(term, t0, t1, y0, None, solver_state, made_jump)[:4]
+    return SOLVER.step(term, t0, t1, y0, None, solver_state, made_jump)[:4]
 
 
 def first_state(y0):
     term = diffrax.ODETerm(lambda t, y, args: field(t, y))
-    return diffrax.Tsit5().init(term, 0.0, 1.0, y0, None)
+    return SOLVER.init(term, 0.0, 1.0, y0, None)
 
 
 @pytest.fixture(scope="module")
 def steps():
     """Both steps from each state: a first step, then an FSAL step, then one after a jump."""
-    mine, theirs = jax.jit(tsit5_step, static_argnums=0), jax.jit(diffrax_step)
+    mine, theirs = jax.jit(written_out_step), jax.jit(diffrax_step)
     runs = {}
     for name, y in STATES.items():
         y0, t0, dt = jnp.asarray(y), jnp.asarray(0.013), jnp.asarray(2e-5)
         out = {}
-        for label, step in (("mine", lambda *a: mine(field, *a)), ("diffrax", theirs)):
+        for label, step in (("mine", mine), ("diffrax", theirs)):
             first = step(t0, t0 + dt, y0, first_state(y0), jnp.asarray(False))
             fsal = step(t0 + dt, t0 + 2 * dt, first[0], first[3], jnp.asarray(False))
             # A jump: a state that is not the last step's end, with a stale dy/dt held.
@@ -52,7 +60,7 @@ def steps():
 
 @pytest.mark.parametrize("state", list(STATES))
 @pytest.mark.parametrize("which", ["first", "fsal", "after a jump"])
-def test_written_out_step_is_diffraxs_tsit5_step(steps, state, which):
+def test_written_out_step_is_diffraxs_step(steps, state, which):
     i = ("first", "fsal", "after a jump").index(which)
     mine, theirs = steps[state]["mine"][i], steps[state]["diffrax"][i]
     y1, y_error, dense, (flag, f1) = mine
@@ -66,12 +74,12 @@ def test_written_out_step_is_diffraxs_tsit5_step(steps, state, which):
 
 
 def test_written_out_step_interpolates_as_diffraxs(steps):
-    """The dense output feeds diffrax's Tsit5 interpolant, where events are located."""
+    """The dense output feeds diffrax's interpolant, where events are located."""
     t0, t1 = 0.013 + 2e-5, 0.013 + 4e-5
     mine, theirs = steps["rub"]["mine"][2][2], steps["rub"]["diffrax"][2][2]
     for tau in np.linspace(t0, t1, 7):
-        a = diffrax.Tsit5.interpolation_cls(t0=t0, t1=t1, **mine).evaluate(tau)
-        b = diffrax.Tsit5.interpolation_cls(t0=t0, t1=t1, **theirs).evaluate(tau)
+        a = SOLVER.interpolation_cls(t0=t0, t1=t1, **mine).evaluate(tau)
+        b = SOLVER.interpolation_cls(t0=t0, t1=t1, **theirs).evaluate(tau)
         np.testing.assert_allclose(a, b, rtol=1e-13, atol=1e-20)
 
 
@@ -83,8 +91,12 @@ def test_written_out_step_under_vmap_is_each_lanes_step():
     t1 = t0 + jnp.asarray([2e-5, 3e-5])
     f0 = jax.vmap(field)(t0, y0)
     jump = jnp.asarray([True, False])
-    batch = jax.vmap(lambda *a: tsit5_step(field, *a))(t0, t1, y0, (jnp.zeros(2, bool), f0), jump)
+    batch = jax.vmap(lambda *a: erk_step(SOLVER.tableau, field, *a))(
+        t0, t1, y0, (jnp.zeros(2, bool), f0), jump
+    )
     for lane in range(2):
-        one = tsit5_step(field, t0[lane], t1[lane], y0[lane], (False, f0[lane]), jump[lane])
+        one = erk_step(
+            SOLVER.tableau, field, t0[lane], t1[lane], y0[lane], (False, f0[lane]), jump[lane]
+        )
         np.testing.assert_allclose(batch[0][lane], one[0], rtol=1e-15, atol=0)
         np.testing.assert_allclose(batch[1][lane], one[1], rtol=1e-12, atol=1e-22)

@@ -119,16 +119,18 @@ def test_event_path_restarts_only_at_contact_changes(path):
     assert int(sol.n_solves) == int(sol.n_contact_changes) + 1
 
 
-def test_event_path_max_penetration_is_that_of_a_dense_located_solve():
-    # Taken over every step's end (about 1400 a revolution here), the largest penetration
-    # is the trajectory's: a located fixed-step solve at 4096 steps a revolution agrees.
+def test_event_path_extremes_are_those_of_a_dense_located_solve():
+    # The largest penetration and deflection of each step's cubic through its ends (about
+    # 350 steps a revolution here) are the trajectory's: a located fixed-step solve at 4096
+    # steps a revolution agrees (3e-7 and 2e-8 apart). The steps' ends alone were 3e-4 off.
     settings = dict(n_transient=N_TRANSIENT, n_record=N_RECORD, y0=np.asarray(Y0))
     events = rj.simulate(rj.RotorParams(), OMEGA, **settings, **PATHS["exact_events"])
     dense = rj.simulate(rj.RotorParams(), OMEGA, **settings, contact="exact", adaptive=False,
                         samples_per_rev=4096)  # fmt: skip
     assert float(events.max_penetration) > 0
-    np.testing.assert_allclose(float(events.max_penetration), float(dense.max_penetration),
-                               rtol=1e-5)  # fmt: skip
+    for name in ("max_penetration", "max_deflection"):
+        np.testing.assert_allclose(float(getattr(events, name)), float(getattr(dense, name)),
+                                   rtol=1e-5)  # fmt: skip
 
 
 @pytest.mark.parametrize("path", ["smooth_rk4", "exact_located"])

@@ -89,7 +89,7 @@ class SolverConfig(eqx.Module):
     @property
     def is_adaptive(self) -> bool:
         """Whether the solve is adaptive. `adaptive=None` means the mode's default:
-        adaptive (Tsit5 with located events) for `"exact"` and `"smooth_then_exact"`,
+        adaptive (Dopri8 with located events) for `"exact"` and `"smooth_then_exact"`,
         fixed RK4 otherwise."""
         if self.adaptive is None:
             return self.contact in ("exact", "smooth_then_exact")

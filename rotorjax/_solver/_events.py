@@ -1,6 +1,6 @@
-"""`EventExact`: the exact law by Tsit5, every contact change located on the step it ends.
+"""`EventExact`: the exact law by Dopri8, every contact change located on the step it ends.
 
-One loop of Tsit5 steps (diffrax's tableau, its stages written out in `tsit5_step`) under
+One loop of Dopri8 steps (diffrax's tableau, its stages written out in `erk_step`) under
 a diffrax `PIDController` carries each trajectory from its start to its last sample; nothing
 restarts it at a sample. A step that ends across a contact change (a kink of Eq. (20)) is
 cut back to the change, located on the step's interpolant by Newton's iteration
@@ -33,8 +33,13 @@ from .._solution import (
 )
 from .._vector_field import coefficient_field, contact_law, penetration
 from ._base import AbstractScheme, Record, Stats, Transient, record_times
+from ._erk import erk_step
 from ._event_root import EventNewton
-from ._tsit5 import tsit5_step
+
+#: The step loop's method. Dopri8 (13 new stages a step, 8th order) took about 4× fewer
+#: steps than Tsit5 (6, 5th order) at the same tolerance (BENCHMARKS.md, session 9): W1
+#: ran in 0.20 s instead of 0.36 s, 16× more accurate (session 21).
+EVENT_SOLVER = diffrax.Dopri8
 
 #: `max_events` and `max_steps` count per sample interval, or per this fraction of a
 #: revolution where samples are fewer (`intervals_per_rev`).
@@ -57,7 +62,7 @@ class _Lane(eqx.Module):
     dt: Array  # the next step the controller proposes, s
     solver_state: PyTree
     controller_state: PyTree
-    jump: Array  # the last step ended at a contact change: Tsit5 evaluates its first stage
+    jump: Array  # the last step ended at a contact change: evaluate the first stage afresh
     k: Array  # the next target (sample time) to reach
     n_steps: Array  # steps tried since the last target
     n_changes: Array  # contact changes since the last target
@@ -68,7 +73,7 @@ class _Lane(eqx.Module):
 class EventExact(AbstractScheme):
     """The exact law of Eq. (20), every onset and loss of contact located.
 
-    Tsit5 with PID control (`rtol`, `atol`) steps to each sample time. A step that ends with
+    Dopri8 with PID control (`rtol`, `atol`) steps to each sample time. A step that ends with
     the penetration's sign s·p changed (s = ±1 the current side; with `friction="slip"`, the
     slip speed leaving or entering the rolling band as well) is cut back to the change,
     located by Newton's iteration on the step's interpolant to `root_tol` (s). A sample
@@ -98,7 +103,7 @@ class EventExact(AbstractScheme):
             return coefficient_field(t, y, coeffs, omega, law)
 
         term = diffrax.ODETerm(lambda t, y, args: field(t, y))
-        solver = diffrax.Tsit5()
+        solver = EVENT_SOLVER()
         controller = diffrax.PIDController(rtol=cfg.rtol, atol=cfg.atol)
         newton = EventNewton(rtol=cfg.root_tol, atol=cfg.root_tol)
 
@@ -127,8 +132,8 @@ class EventExact(AbstractScheme):
             t1 = lane.t + lane.dt
             reaches = t1 >= target - 0.01 * lane.dt  # stretch a step by 1% rather than
             t1 = jnp.where(reaches, target, t1)  # leave a sliver before the target
-            y1, y_error, dense, solver_state = tsit5_step(
-                field, lane.t, t1, lane.y, lane.solver_state, lane.jump
+            y1, y_error, dense, solver_state = erk_step(
+                solver.tableau, field, lane.t, t1, lane.y, lane.solver_state, lane.jump
             )
             keep, next_t0, next_t1, _, controller_state, step_result = (
                 controller.adapt_step_size(lane.t, t1, lane.y, y1, None, y_error,
@@ -277,20 +282,61 @@ class EventExact(AbstractScheme):
 
 def _after_step(stats: Stats, lane: _Lane, t_new, y_new, changed, keep, in_window, coeffs):
     """The statistics after an accepted step (`keep`) from `lane` to (t_new, y_new), which
-    ends at a contact change where `changed`. Taken over step ends."""
+    ends at a contact change where `changed`. The largest penetration and deflection are
+    those of each step's cubic through its ends (`step_max`)."""
     record = keep & in_window
-    p_new = penetration(y_new, coeffs.delta0)
     onset = changed & (lane.side < 0)
     dt = t_new - lane.t
-    r2_new, first = y_new[0] ** 2 + y_new[1] ** 2, stats.first_contact
+    p_step = step_max(*_penetration_and_rate(lane.y, coeffs.delta0),
+                      *_penetration_and_rate(y_new, coeffs.delta0), dt)  # fmt: skip
+    r2_step = step_max(*_r2_and_rate(lane.y), *_r2_and_rate(y_new), dt)
+    first = stats.first_contact
     return Stats(
-        max_p=jnp.where(record, jnp.maximum(stats.max_p, p_new), stats.max_p),
+        max_p=jnp.where(record, jnp.maximum(stats.max_p, p_step), stats.max_p),
         contact_time=stats.contact_time + jnp.where(record & (lane.side > 0), dt, 0.0),
         free_time=stats.free_time + jnp.where(record & (lane.side < 0), dt, 0.0),
-        max_r2=jnp.where(record, jnp.maximum(stats.max_r2, r2_new), stats.max_r2),
+        max_r2=jnp.where(record, jnp.maximum(stats.max_r2, r2_step), stats.max_r2),
         changes=stats.changes + (changed & record).astype(int),
         in_contact=jnp.where(changed, lane.side < 0, stats.in_contact),
         first_contact=jnp.where(onset & jnp.isinf(stats.first_contact), t_new, first),
         status=jnp.where(keep & ~jnp.all(jnp.isfinite(y_new)), NONFINITE, stats.status),
         n_solves=stats.n_solves,
     )
+
+
+def _safe_quotient(num, den):
+    ok = den != 0
+    return jnp.where(ok, num / jnp.where(ok, den, 1.0), 0.0)
+
+
+def step_max(f0, rate0, f1, rate1, dt):
+    """The largest value over a step of length `dt` (s) of the cubic through its ends' values
+    `f0`, `f1` and rates `rate0`, `rate1` (per s): within O(dt⁴) of the largest value of a
+    smooth f on the step, where its ends alone are within O(dt²). Never above the cubic's
+    largest value on the step, never below max(f0, f1)."""
+    # H(s) = f0 + c s + b s² + a s³ on s in [0, 1]; H'(s) = 0 where 3a s² + 2b s + c = 0.
+    c = dt * rate0
+    b = 3 * (f1 - f0) - dt * (2 * rate0 + rate1)
+    a = 2 * (f0 - f1) + dt * (rate0 + rate1)
+    disc = b * b - 3 * a * c
+    real = disc > 0
+    root = jnp.where(real, jnp.sqrt(jnp.where(real, disc, 1.0)), 0.0)
+    q = -(b + jnp.where(b >= 0, root, -root))
+    best = jnp.maximum(f0, f1)
+    for s in (_safe_quotient(q, 3 * a), _safe_quotient(c, q)):
+        s = jnp.clip(s, 0.0, 1.0)
+        best = jnp.maximum(best, f0 + s * (c + s * (b + s * a)))
+    return best
+
+
+def _penetration_and_rate(y, delta0):
+    """(p, dp/dt): Eq. (21)'s penetration (m) and its rate (m/s)."""
+    dz, dy = y[0] - y[2], y[1] - y[3]
+    distance = jnp.sqrt(dz * dz + dy * dy)
+    rate = _safe_quotient(dz * (y[4] - y[6]) + dy * (y[5] - y[7]), distance)
+    return distance - delta0, rate
+
+
+def _r2_and_rate(y):
+    """(z1² + y1², its rate): the disc's squared deflection (m²) and m²/s."""
+    return y[0] ** 2 + y[1] ** 2, 2 * (y[0] * y[4] + y[1] * y[5])
