@@ -95,17 +95,19 @@ def _jax_impl(spec, omegas):
         sol = jax.vmap(one)(w)
         return sol.poincare[..., 1], sol.status
 
+    from rotorjax._batching import DEFAULT_CHUNK_LOCKSTEP, chunk_layout
+
     devices = jax.devices()
     n_dev = len(devices)
-    if mode == "exact-adaptive" and len(omegas) > 1:
+    if len(omegas) == 1:  # W1: one trajectory, a batch of one
+        chunk, n_calls = 1, 1
+    elif mode == "exact-adaptive":
         # In chunks, as the library lays out a batch whose lanes run in lockstep
         # (`map_in_chunks(lockstep=True)`): a chunk runs as long as its lane of most steps.
-        from rotorjax._batching import DEFAULT_CHUNK_LOCKSTEP, chunk_layout
-
         chunk, n_chunks = chunk_layout(len(omegas), 1, spec.get("chunk", DEFAULT_CHUNK_LOCKSTEP))
         n_calls = -(-n_chunks // n_dev)
-    else:
-        chunk, n_calls = -(-len(omegas) // n_dev), 1
+    else:  # as the library lays out a batch: whole vectors, at most 256 points a device
+        chunk, n_calls = chunk_layout(len(omegas), n_dev, spec.get("chunk"))
     per_call = n_dev * chunk
     index = np.minimum(np.arange(n_calls * per_call), len(omegas) - 1)  # pad with the last
     padded = omegas[index]
