@@ -73,7 +73,11 @@ POINTS = {"no_rub": NO_RUB, "partial_rub": PARTIAL_RUB, "full_annular_rub": FULL
 #: One setting per solver path (scheme), small enough for the test suite.
 SOLVER_PATHS = {
     "smooth_rk4": dict(contact="smooth", samples_per_rev=4, steps_per_rev=128),
-    "smooth_adaptive": dict(contact="smooth", adaptive=True, samples_per_rev=16, max_steps=100000),
+    # rtol as recorded (tests/data/solver_paths_before_refactor.json), before the default
+    # became 5e-11.
+    "smooth_adaptive": dict(
+        contact="smooth", adaptive=True, samples_per_rev=16, max_steps=100000, rtol=1e-10
+    ),
     "exact_events": dict(contact="exact", samples_per_rev=16),
     "exact_located": dict(contact="exact", adaptive=False, samples_per_rev=4, steps_per_rev=128),
     "paper": dict(contact="paper", samples_per_rev=4, steps_per_rev=128),

@@ -52,12 +52,11 @@ def test_simulate_under_vmap_equals_single_runs(path):
     settings = {**SOLVER_PATHS[path], **SHORT}
     # A batch and a single run are two programs, which XLA may round differently in the
     # last bits (what shares a kernel decides where a*b + c becomes one FMA). Fixed steps
-    # then agree to rounding: 1e-12 of the trajectory's scale (3e-16 m/s of 0.33 m/s
-    # seen where one kernel runs each loop). Adaptive steps are chosen from error
-    # estimates, so the two take different steps and agree to the solve's tolerance
-    # (rtol 1e-10): 4e-12 of the scale seen. Each relative to the scale of displacements
-    # and of velocities, not of each element: a velocity of 2e-5 m/s near a turning
-    # point carries the whole trajectory's absolute error.
+    # then agree to rounding: 1e-12 of the trajectory's scale (up to 5e-15 seen). Adaptive
+    # steps are chosen from error estimates, so the two take different steps and agree to
+    # the solve's tolerance (rtol 5e-11): 1e-9 of the scale (up to 2.4e-12 seen). Each
+    # relative to the scale of displacements and of velocities, not of each element: a
+    # velocity of 2e-5 m/s near a turning point carries the whole trajectory's error.
     adaptive = rj.SolverConfig(**settings).is_adaptive
     rtol = 1e-9 if adaptive else 1e-12
     params = rj.RotorParams()

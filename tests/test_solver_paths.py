@@ -91,9 +91,11 @@ def test_contact_diagnostics_are_unchanged(path_run):
     value = {name: float.fromhex(record[name]) for name in
              ("contact_fraction", "max_penetration", "first_contact_time")}  # fmt: skip
     if path in EVENT_PATHS:
-        # The change times to the solve's rtol; the window's share in contact to 1e-9.
-        first = float.fromhex(golden["first_contact_time"])
-        np.testing.assert_allclose(value["first_contact_time"], first, rtol=1e-10)
+        # The first change time to 1e-10 of a tight solve (rtol 1e-13): the recording, on
+        # Tsit5 steps at rtol 1e-10, is itself 1.2e-10 off it, today's 1.9e-11 (exact_events).
+        tight = run(path, rtol=1e-13, atol=1e-16).first_contact_time
+        np.testing.assert_allclose(value["first_contact_time"], float(tight), rtol=1e-10)
+        # The window's share in contact to 1e-9 of the recording's.
         share = float.fromhex(golden["contact_fraction"])
         np.testing.assert_allclose(value["contact_fraction"], share, rtol=0, atol=1e-9)
         return

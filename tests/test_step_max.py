@@ -34,8 +34,14 @@ def test_step_max_of_a_peak_inside_the_step_is_fourth_order():
     assert errors[1] < 1e-2 * (1 - np.cos(0.3 * 0.2))
 
 
-values = st.floats(-1e-3, 1e-3)
-rates = st.floats(-1.0, 1.0)
+def normal(bound):
+    """0, or a float of size 1e-100 to `bound`, either sign: XLA's CPU code flushes
+    subnormal products to 0, and the cubic's coefficients multiply values and rates."""
+    size = st.floats(1e-100, bound)
+    return st.one_of(st.just(0.0), size, size.map(lambda x: -x))
+
+
+values, rates = normal(1e-3), normal(1.0)
 
 
 @settings(max_examples=200, deadline=None)

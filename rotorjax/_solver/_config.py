@@ -62,7 +62,9 @@ class SolverConfig(eqx.Module):
       `max_events` − 1 changes fit.
     - `paper_max_iter`: step corrections allowed per step (`"paper"`).
     - `epsilon`: smoothing width of the smoothed law (m).
-    - `rtol`, `atol`: adaptive tolerances (relative; m and m/s).
+    - `rtol`, `atol`: adaptive tolerances (relative; m and m/s). rtol 5e-11: on the event
+      path's Dopri8 steps no check speed of BENCHMARKS.md is less accurate than on Tsit5's
+      at the earlier 1e-10.
     - `root_tol`: tolerance of the event times (s).
     - `paper_tolerance`: |p| accepted at a corrected contact step (m), Eq. (28)–(29).
     """
@@ -78,7 +80,7 @@ class SolverConfig(eqx.Module):
     max_events: int = _setting(16, "contact changes + 1 per interval")
     paper_max_iter: int = _setting(20, "step corrections allowed per step (paper)")
     epsilon: Array = _setting(DEFAULT_EPSILON, "smoothing width", static=False, units="m")
-    rtol: Array = _setting(1e-10, "adaptive relative tolerance", static=False)
+    rtol: Array = _setting(5e-11, "adaptive relative tolerance", static=False)
     atol: Array = _setting(1e-13, "adaptive absolute tolerance", static=False, units="m")
     root_tol: Array = _setting(1e-14, "event time tolerance", static=False, units="s")
     paper_tolerance: Array = _setting(1e-9, "paper step tolerance", static=False, units="m")
