@@ -2,8 +2,8 @@
 
 For each check speed (100, 140, 500 rad/s; from rest, 300 + 64 revolutions, one sample a
 revolution), the largest error of the 64 stroboscopic y1 samples of the default event path
-(rtol 1e-10) against the same path at rtol 1e-12, atol 1e-15, with the contact changes in
-the window and the integration's starts (`n_solves`). `--json FILE` also writes the
+(its default tolerances) against the same path at rtol 1e-12, atol 1e-15, with the contact
+changes in the window and the integration's starts (`n_solves`). `--json FILE` also writes the
 samples, to compare two versions of the code (`--against FILE`).
 
 `--kernels` instead counts what XLA runs in an iteration of the step loop, for W1 alone and

@@ -9,11 +9,11 @@ python -m benchmarks.roofline.
   kernels run a step (`benchmarks.fused_ops`), the operations its equations hold (the step's
   jaxpr, each counted once) and its time, as rates against the roof.
 - **A kernel's own cost**: a loop of steps of `KERNELS` one-operation kernels on 8 lanes
-  (an iteration reads and writes 4 KB, past XLA's default threshold for making a loop one
+  (an iteration reads and writes 4 KB, past XLA's own threshold for making a loop one
   kernel, 1 KB). It is the floor of a single trajectory (W1), whose step is its kernels.
 
-Run it as it is (XLA's default: a kernel launch per fusion and step) and with
-`ROTORJAX_CPU_LOOP_KERNELS=on` (every loop one kernel).
+Run it as it is (rotorjax's default: every loop one kernel) and with
+`ROTORJAX_CPU_LOOP_KERNELS=off` (XLA's own: a kernel launch per fusion and step).
 """
 
 import argparse

@@ -124,9 +124,9 @@ def loop_kernel_bytes(environ=os.environ) -> int | None:
     about 3× faster and W9's smooth steps 1.13× on two devices (BENCHMARKS.md). What shares
     a kernel decides where a*b + c becomes one FMA, so `off` changes the last bits."""
     value = environ.get(ENV_LOOP_KERNELS, "on").strip().lower()
-    if value in ("", *_OFF):
+    if value in _OFF:
         return None
-    if value == "on":
+    if value in ("", "on"):
         return LOOP_KERNEL_BYTES
     try:
         threshold = int(value)

@@ -77,8 +77,10 @@ class Solution(eqx.Module):
     - `contact_fraction`: the share of the recorded window in contact (p > 0).
     - `max_penetration`: the largest p over the recorded window (m).
     - `max_deflection`: the largest disc deflection √(z1² + y1²) over the recorded window
-      (m): over every step end of the fixed-step paths, the saved points of the adaptive
-      path, and the segment ends (samples and contact changes) of the event-located path.
+      (m). Both over every step end of the fixed-step paths and the saved points of the
+      adaptive smooth path; on the event-located path, over each step's cubic through its
+      ends' values and rates (out of contact, no higher than its ends where that cubic
+      would peak above p = 0).
     - `max_normal_force`: F_N at that penetration, by the solve's contact law (N).
     - `n_contact_changes`: contact onsets plus losses in the recorded window.
     - `first_contact_time`: the first onset from t = 0 (s; inf when there is none).

@@ -24,7 +24,10 @@ def assert_significant(actual, desired, digits=6):
 def assert_agree_to_scale(actual, desired, rtol):
     """Assert that states (..., 8) agree to `rtol` of their largest size, displacements (m)
     and velocities (m/s) each: the error of a solve is relative to the trajectory's scale,
-    not to each element (a component near zero carries the same absolute error)."""
+    not to each element (a component near zero carries the same absolute error). Disc and
+    casing share a scale: the solver's `atol` is one for all displacements, so the casing's
+    error (its motion some 100× smaller) is of the disc's size (5e-10 of the casing's
+    scale seen at rtol 5e-11)."""
     actual = np.asarray(actual, dtype=float).reshape(-1, 8)
     desired = np.asarray(desired, dtype=float).reshape(-1, 8)
     for part in (slice(0, 4), slice(4, 8)):

@@ -31,7 +31,7 @@ def test_simulate_compiles_once_for_new_floats_and_arrays(path, caplog):
     assert "jit(run_simulation)" in first.names  # the log sees a compile when there is one
     omega_array = jnp.asarray(139.0, dtype=float)
     with CompileLog(caplog) as later:
-        rj.simulate(params, 141.5, y0=Y0, epsilon=2e-6, rtol=1e-9, **settings)
+        rj.simulate(params, 141.5, y0=Y0, **{**settings, "epsilon": 2e-6, "rtol": 1e-9})
         rj.simulate(params.replace(k_s=1e7, beta=0.2), omega_array, y0=Y0, **settings)
     assert later.names == []
 
@@ -54,7 +54,7 @@ def test_simulate_under_vmap_equals_single_runs(path):
     # last bits (what shares a kernel decides where a*b + c becomes one FMA). Fixed steps
     # then agree to rounding: 1e-12 of the trajectory's scale (up to 5e-15 seen). Adaptive
     # steps are chosen from error estimates, so the two take different steps and agree to
-    # the solve's tolerance (rtol 5e-11): 1e-9 of the scale (up to 2.4e-12 seen). Each
+    # the solve's tolerance (rtol 5e-11 or 1e-10): 1e-9 of the scale (up to 2.4e-12 seen). Each
     # relative to the scale of displacements and of velocities, not of each element: a
     # velocity of 2e-5 m/s near a turning point carries the whole trajectory's error.
     adaptive = rj.SolverConfig(**settings).is_adaptive

@@ -197,6 +197,7 @@ def test_a_users_vector_width_wins():
 
 def test_loop_kernels_follow_the_variable():
     assert loop_kernel_bytes({}) == LOOP_KERNEL_BYTES  # the default: every loop
+    assert loop_kernel_bytes({"ROTORJAX_CPU_LOOP_KERNELS": ""}) == LOOP_KERNEL_BYTES
     assert loop_kernel_bytes({"ROTORJAX_CPU_LOOP_KERNELS": "off"}) is None  # XLA's own
     assert loop_kernel_bytes({"ROTORJAX_CPU_LOOP_KERNELS": "on"}) == LOOP_KERNEL_BYTES
     assert loop_kernel_bytes({"ROTORJAX_CPU_LOOP_KERNELS": "4096"}) == 4096

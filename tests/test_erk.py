@@ -85,11 +85,12 @@ def test_written_out_step_interpolates_as_diffraxs(steps):
 
 def test_written_out_step_under_vmap_is_each_lanes_step():
     """Lanes of a batch take their own steps (the first stage is evaluated for all of
-    them where one has jumped, which must not change the others)."""
+    them where one has jumped, which must not change the others). The jumped lane holds a
+    stale dy/dt (1.1 times the true one), which its step must not use."""
     y0 = jnp.stack([jnp.asarray(y) for y in STATES.values()])
     t0 = jnp.asarray([0.013, 0.02])
     t1 = t0 + jnp.asarray([2e-5, 3e-5])
-    f0 = jax.vmap(field)(t0, y0)
+    f0 = jax.vmap(field)(t0, y0) * jnp.asarray([[1.1], [1.0]])
     jump = jnp.asarray([True, False])
     batch = jax.vmap(lambda *a: erk_step(SOLVER.tableau, field, *a))(
         t0, t1, y0, (jnp.zeros(2, bool), f0), jump

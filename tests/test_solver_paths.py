@@ -41,7 +41,9 @@ def _floats(hexes):
 #: The paths whose samples come from the event-located adaptive solve.
 EVENT_PATHS = ("exact_events", "smooth_then_exact_events")
 #: The fixed-step paths: their last bits depend on what shares a kernel, so they are held to
-#: the recording in the recording's setting.
+#: the recording in the recording's setting. (The adaptive smooth path, diffrax's own loop
+#: at the recording's rtol, gives the recording's bits in today's default too, and is held
+#: to them in this process.)
 FIXED_PATHS = ("smooth_rk4", "exact_located", "paper", "smooth_then_exact_located")
 RECORDED_SETTING = {"ROTORJAX_CPU_LOOP_KERNELS": "off"}
 #: `record_solver_paths.record` of the fixed-step paths, as one JSON line.
@@ -178,17 +180,30 @@ def test_event_path_in_one_loop_agrees_with_its_two_parts():
     assert_agree_to_scale(one[1].ys, np.asarray(two[1].ys), rtol=1e-10)
 
 
-@pytest.mark.parametrize("path", ("smooth_rk4", "exact_located"))
+@pytest.fixture(scope="module", params=FIXED_PATHS)
+def default_setting_run(request):
+    """(path, its summary in today's default, each loop one kernel, in this process, and
+    its samples at twice the steps)."""
+    path = request.param
+    halved = run(path, steps_per_rev=2 * PATHS[path]["steps_per_rev"])
+    return path, summary(run(path)), np.asarray(halved.poincare).ravel()
+
+
 def test_loops_as_one_kernel_change_the_samples_far_less_than_the_step_does(
-    path, recorded_setting_runs
+    default_setting_run, recorded_setting_runs
 ):
-    # Today's default, each loop one kernel (this process), rounds otherwise than the
-    # recording's kernel per fusion: the last bits change (1e-15 m seen). The difference
-    # must stay six orders below the scheme's own error, estimated by halving its step (it
-    # is about ten).
-    steps = PATHS[path]["steps_per_rev"]
-    default = np.asarray(run(path).poincare).ravel()
-    truncation = np.max(np.abs(np.asarray(run(path, steps_per_rev=2 * steps).poincare).ravel()
-                               - default))  # fmt: skip
+    # Today's default rounds otherwise than the recording's kernel per fusion: the last
+    # bits change (1e-15 m seen). The difference must stay six orders below the scheme's
+    # own error, estimated by halving its step (it is about ten).
+    path, record, halved = default_setting_run
+    default = _floats(record["poincare"])
+    truncation = np.max(np.abs(halved - default))
     difference = np.abs(_floats(recorded_setting_runs[path]["poincare"]) - default)
     assert np.max(difference) < 1e-6 * truncation
+
+
+def test_loops_as_one_kernel_keep_the_recorded_contact_changes(default_setting_run):
+    path, record, _ = default_setting_run
+    golden = GOLDEN["paths"][path]
+    assert record["status"] == golden["status"] == 0
+    assert record["n_contact_changes"] == golden["n_contact_changes"] > 0

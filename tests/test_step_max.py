@@ -1,12 +1,13 @@
 """`step_max`, the largest value over a step of the cubic through its ends, against the
 largest value of a smooth function and of the cubic (numpy's roots of its derivative)."""
 
+import jax
 import jax.numpy as jnp
 import numpy as np
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from rotorjax._solver._events import step_max
+from rotorjax._solver._events import _penetration_and_rate, step_max
 
 
 def cubic_max(f0, rate0, f1, rate1, dt):
@@ -52,3 +53,10 @@ def test_step_max_is_the_cubics_largest_value(f0, rate0, f1, rate1, dt):
     assert found >= max(f0, f1)
     np.testing.assert_allclose(found, cubic_max(f0, rate0, f1, rate1, dt), rtol=0,
                                atol=1e-12 * scale)  # fmt: skip
+
+
+def test_penetration_rate_has_finite_derivatives_at_rest():
+    # At rest (the default start) disc and casing are concentric: the distance's square
+    # root must not give a NaN derivative to the event path's largest penetration.
+    jacobian = jax.jacfwd(lambda y: jnp.stack(_penetration_and_rate(y, 2.5e-3)))(jnp.zeros(8))
+    assert np.all(np.isfinite(np.asarray(jacobian)))

@@ -24,6 +24,8 @@ def erk_step(tableau, field, t0, t1, y0, solver_state, made_jump):
     BENCHMARKS.md, session 18), and zero coefficients drop out. Under `vmap` the first stage
     is evaluated on every lane where one lane needs it, as in diffrax.
     """
+    if not (tableau.fsal and tableau.ssal and tableau.a_diagonal is None):
+        raise ValueError("erk_step takes an explicit FSAL, SSAL tableau (Dopri8's, Tsit5's)")
     first_step, f0 = solver_state
     dt = t1 - t0
     f0 = jax.lax.cond(eqxi.unvmap_any(first_step | made_jump), lambda: field(t0, y0), lambda: f0)

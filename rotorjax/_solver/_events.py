@@ -21,7 +21,7 @@ import jax.numpy as jnp
 import optimistix as optx
 from jaxtyping import Array, PyTree
 
-from .._contact import ExactContact
+from .._contact import ExactContact, relative_distance
 from .._friction import slip_speed
 from .._solution import (
     EVENT_ROOT_FAILED,
@@ -38,7 +38,8 @@ from ._event_root import EventNewton
 
 #: The step loop's method. Dopri8 (13 new stages a step, 8th order) took about 4× fewer
 #: steps than Tsit5 (6, 5th order) at the same tolerance (BENCHMARKS.md, session 9): W1
-#: ran in 0.20 s instead of 0.36 s, 16× more accurate (session 21).
+#: ran in 0.21 s at rtol 5e-11, where Tsit5 took 0.36 s at 1e-10 and was 20–40× less
+#: accurate at its partial rub (session 21).
 EVENT_SOLVER = diffrax.Dopri8
 
 #: `max_events` and `max_steps` count per sample interval, or per this fraction of a
@@ -287,8 +288,13 @@ def _after_step(stats: Stats, lane: _Lane, t_new, y_new, changed, keep, in_windo
     record = keep & in_window
     onset = changed & (lane.side < 0)
     dt = t_new - lane.t
-    p_step = step_max(*_penetration_and_rate(lane.y, coeffs.delta0),
-                      *_penetration_and_rate(y_new, coeffs.delta0), dt)  # fmt: skip
+    p0, rate0 = _penetration_and_rate(lane.y, coeffs.delta0)
+    p1, rate1 = _penetration_and_rate(y_new, coeffs.delta0)
+    # Out of contact a step's cubic may peak above p = 0 where no crossing was seen at its
+    # ends (a graze within one step): the statistic then keeps its ends, so it never
+    # reports a contact the event detection did not see.
+    p_step = step_max(p0, rate0, p1, rate1, dt)
+    p_step = jnp.where((lane.side < 0) & (p_step > 0), jnp.maximum(p0, p1), p_step)
     r2_step = step_max(*_r2_and_rate(lane.y), *_r2_and_rate(y_new), dt)
     first = stats.first_contact
     return Stats(
@@ -324,7 +330,10 @@ def step_max(f0, rate0, f1, rate1, dt):
     q = -(b + jnp.where(b >= 0, root, -root))
     best = jnp.maximum(f0, f1)
     for s in (_safe_quotient(q, 3 * a), _safe_quotient(c, q)):
-        s = jnp.clip(s, 0.0, 1.0)
+        # The largest value does not move to first order with where it is (H'(s) = 0
+        # inside, and the ends are fixed): no derivative through s, which also keeps a
+        # tiny `a` from giving an infinite one.
+        s = jax.lax.stop_gradient(jnp.clip(s, 0.0, 1.0))
         best = jnp.maximum(best, f0 + s * (c + s * (b + s * a)))
     return best
 
@@ -332,7 +341,7 @@ def step_max(f0, rate0, f1, rate1, dt):
 def _penetration_and_rate(y, delta0):
     """(p, dp/dt): Eq. (21)'s penetration (m) and its rate (m/s)."""
     dz, dy = y[0] - y[2], y[1] - y[3]
-    distance = jnp.sqrt(dz * dz + dy * dy)
+    distance = relative_distance(dz, dy)  # its derivative 0, not NaN, at rest
     rate = _safe_quotient(dz * (y[4] - y[6]) + dy * (y[5] - y[7]), distance)
     return distance - delta0, rate
 
