@@ -7,7 +7,9 @@ import numpy as np
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from rotorjax._solver._events import _penetration_and_rate, step_max
+from rotorjax._solver._events import step_max
+from rotorjax._solver._located import penetration_rate
+from rotorjax._vector_field import penetration
 
 
 def cubic_max(f0, rate0, f1, rate1, dt):
@@ -58,5 +60,6 @@ def test_step_max_is_the_cubics_largest_value(f0, rate0, f1, rate1, dt):
 def test_penetration_rate_has_finite_derivatives_at_rest():
     # At rest (the default start) disc and casing are concentric: the distance's square
     # root must not give a NaN derivative to the event path's largest penetration.
-    jacobian = jax.jacfwd(lambda y: jnp.stack(_penetration_and_rate(y, 2.5e-3)))(jnp.zeros(8))
+    ends = jax.jacfwd(lambda y: jnp.stack([penetration(y, 2.5e-3), penetration_rate(y)]))
+    jacobian = ends(jnp.zeros(8))
     assert np.all(np.isfinite(np.asarray(jacobian)))

@@ -21,7 +21,7 @@ import jax.numpy as jnp
 import optimistix as optx
 from jaxtyping import Array, PyTree
 
-from .._contact import ExactContact, relative_distance
+from .._contact import ExactContact
 from .._friction import slip_speed
 from .._solution import (
     EVENT_ROOT_FAILED,
@@ -35,6 +35,7 @@ from .._vector_field import coefficient_field, contact_law, penetration
 from ._base import AbstractScheme, Record, Stats, Transient, record_times
 from ._erk import erk_step
 from ._event_root import EventNewton
+from ._located import penetration_rate
 
 #: The step loop's method. Dopri8 (13 new stages a step, 8th order) took about 4× fewer
 #: steps than Tsit5 (6, 5th order) at the same tolerance (BENCHMARKS.md, session 9): W1
@@ -288,8 +289,8 @@ def _after_step(stats: Stats, lane: _Lane, t_new, y_new, changed, keep, in_windo
     record = keep & in_window
     onset = changed & (lane.side < 0)
     dt = t_new - lane.t
-    p0, rate0 = _penetration_and_rate(lane.y, coeffs.delta0)
-    p1, rate1 = _penetration_and_rate(y_new, coeffs.delta0)
+    p0, rate0 = penetration(lane.y, coeffs.delta0), penetration_rate(lane.y)
+    p1, rate1 = penetration(y_new, coeffs.delta0), penetration_rate(y_new)
     # Out of contact a step's cubic may peak above p = 0 where no crossing was seen at its
     # ends (a graze within one step): the statistic then keeps its ends, so it never
     # reports a contact the event detection did not see.
@@ -321,6 +322,8 @@ def step_max(f0, rate0, f1, rate1, dt):
     smooth f on the step, where its ends alone are within O(dt²). Never above the cubic's
     largest value on the step, never below max(f0, f1)."""
     # H(s) = f0 + c s + b s² + a s³ on s in [0, 1]; H'(s) = 0 where 3a s² + 2b s + c = 0.
+    # The same cubic as `hermite_crossing`'s, its coefficients from the ends' differences
+    # (exact where f0 and f1 are close), not from the ends themselves.
     c = dt * rate0
     b = 3 * (f1 - f0) - dt * (2 * rate0 + rate1)
     a = 2 * (f0 - f1) + dt * (rate0 + rate1)
@@ -336,14 +339,6 @@ def step_max(f0, rate0, f1, rate1, dt):
         s = jax.lax.stop_gradient(jnp.clip(s, 0.0, 1.0))
         best = jnp.maximum(best, f0 + s * (c + s * (b + s * a)))
     return best
-
-
-def _penetration_and_rate(y, delta0):
-    """(p, dp/dt): Eq. (21)'s penetration (m) and its rate (m/s)."""
-    dz, dy = y[0] - y[2], y[1] - y[3]
-    distance = relative_distance(dz, dy)  # its derivative 0, not NaN, at rest
-    rate = _safe_quotient(dz * (y[4] - y[6]) + dy * (y[5] - y[7]), distance)
-    return distance - delta0, rate
 
 
 def _r2_and_rate(y):

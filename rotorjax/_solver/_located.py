@@ -3,15 +3,16 @@
 import jax
 import jax.numpy as jnp
 
-from .._contact import ExactContact
+from .._contact import ExactContact, relative_distance
 from .._vector_field import contact_law, field_components, penetration
 from ._rk4 import AbstractFixedStep, phase_table, rk4_phased, rotate, tabulated_phase
 
 
 def penetration_rate(y):
-    """dp/dt (m/s) from the state alone: (dz dż + dy dẏ)/δ, with δ kept off 0."""
+    """dp/dt (m/s) from the state alone: (dz dż + dy dẏ)/δ, with δ kept off 0 (and its
+    derivative 0, not NaN, at δ = 0: at rest)."""
     dz, dy = y[0] - y[2], y[1] - y[3]
-    delta = jnp.sqrt(dz * dz + dy * dy)
+    delta = relative_distance(dz, dy)
     return (dz * (y[4] - y[6]) + dy * (y[5] - y[7])) / jnp.where(delta > 0, delta, 1.0)
 
 
