@@ -18,7 +18,18 @@ def cubic_max(f0, rate0, f1, rate1, dt):
     h00, h10 = 2 * s**3 - 3 * s**2 + 1, s**3 - 2 * s**2 + s
     h01, h11 = -2 * s**3 + 3 * s**2, s**3 - s**2
     cubic = f0 * h00 + rate0 * dt * h10 + f1 * h01 + rate1 * dt * h11
-    inside = [r.real for r in cubic.deriv().roots() if abs(r.imag) < 1e-12 and 0 < r.real < 1]
+    slope, curvature = cubic.deriv(), cubic.deriv(2)
+    inside = []
+    for root in slope.roots():
+        if abs(root.imag) > 1e-6:
+            continue
+        # numpy's roots (a companion matrix's eigenvalues) lose digits where the cubic is
+        # nearly a quadratic: polish each by Newton's iteration on the slope.
+        s = root.real
+        for _ in range(4):
+            s -= slope(s) / curvature(s) if curvature(s) != 0 else 0.0
+        if 0 < s < 1:
+            inside.append(s)
     return max(cubic(s) for s in [0.0, 1.0, *inside])
 
 
