@@ -7,9 +7,9 @@ The simulation itself needs none of these directly: `rotorjax.RotorParams` deriv
 α, k_h and the stage thresholds, and `rotorjax.simulate` integrates Eq. (26).
 """
 
+from ._coating_share import coating_share as coating_share
+from ._coating_share import coating_share_closed_form as coating_share_closed_form
 from ._contact import CHI as CHI
-from ._contact import coating_share as coating_share
-from ._contact import coating_share_closed_form as coating_share_closed_form
 from ._contact import contact_force_components as contact_force_components
 from ._contact import friction_force as friction_force
 from ._contact import hertz_stiffness as hertz_stiffness

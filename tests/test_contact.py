@@ -255,7 +255,7 @@ def test_coulomb_components_equal_general_components_with_tangential_mu_normal(d
 @settings(max_examples=300, deadline=None)
 @given(x=st.floats(1e-100, 1e100))
 def test_vectorizable_cube_root_matches_numpy(x):
-    got = float(rj._contact._cbrt_positive(jnp.asarray(x)))
+    got = float(rj._coating_share._cbrt_positive(jnp.asarray(x)))
     np.testing.assert_allclose(got, np.cbrt(x), rtol=1e-14)
 
 

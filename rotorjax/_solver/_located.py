@@ -4,6 +4,7 @@ import jax
 import jax.numpy as jnp
 
 from .._contact import ExactContact, relative_distance
+from .._lanes import any_lane
 from .._vector_field import contact_law, field_components, penetration
 from ._rk4 import AbstractFixedStep, phase_table, rk4_phased, rotate, tabulated_phase
 
@@ -38,21 +39,6 @@ def hermite_crossing(p0, v0, p1, v1, h, n_iter=6):
         inside = (slope != 0) & (newton >= lo) & (newton <= hi)
         theta = jnp.where(inside, newton, (lo + hi) / 2)
     return theta
-
-
-@jax.custom_batching.custom_vmap
-def any_lane(flag):
-    """`flag` (bool), reduced with `any` over every batch axis that `vmap` adds: so that a
-    `lax.cond` on it stays a branch under `vmap` (taken if some lane needs it) instead of
-    becoming a select that computes both sides. Inside `shard_map` the reduction is over
-    the device's own lanes: no device waits for another."""
-    return flag
-
-
-@any_lane.def_vmap
-def _any_lane_vmap(axis_size, in_batched, flag):
-    del axis_size
-    return (jnp.any(flag, axis=0) if in_batched[0] else flag), False
 
 
 def located_stepper(coeffs, omega, contact, steps_per_rev):
