@@ -15,6 +15,7 @@ import numpy as np
 from jaxtyping import Array, ArrayLike, Float
 
 from ._coating_share import _cubic_root_high, coating_share_closed_form
+from ._lanes import any_lane
 
 CHI = 0.01
 """χ, the "minor penetration" fraction of Eq. (20)."""
@@ -145,7 +146,14 @@ class ContactLaw(eqx.Module):
         p = jnp.asarray(penetration)
         if self.widths is None:
             return self._exact(p)
-        return self._smooth(p)
+        # Smoothed positive part of p: contact begins at p = −ε and the onset is C³. This
+        # one divides, so that the force is exactly 0 at p = −ε.
+        rho = _smooth_max(p, 0.0, self.widths[0])
+        # On CPU, where a branch is cheap, the corners at p1 and p2 only when a lane needs them.
+        corners = jax.lax.platform_dependent(
+            self, rho, cpu=ContactLaw._corners_where_needed, default=ContactLaw._corners
+        )
+        return self._smooth_sum(*corners)
 
     def _exact(self, p):
         p1, p2 = self.p1, self.p2
@@ -154,14 +162,13 @@ class ContactLaw(eqx.Module):
         force = jnp.where(p < p2, force, self.high(jnp.maximum(p, p2)))
         return jnp.where(p < 0, 0.0, force)
 
-    def _smooth(self, p):
+    def _corners(self, rho):
+        """The smoothed law's terms at ρ, the smoothed positive part of p: (low part, step at
+        p1, mid part, step at p2, the high stage's argument)."""
         p1, p2 = self.p1, self.p2
-        epsilon, eps1, eps2 = self.widths
+        _, eps1, eps2 = self.widths
         inv_eps1, inv_eps2 = self.inverse_widths
         low_at_p1, mid_at_p2 = self.stage_offsets
-        # Smoothed positive part of p: contact begins at p = −ε and the onset is C³. This
-        # one divides, so that the force is exactly 0 at p = −ε.
-        rho = _smooth_max(p, 0.0, epsilon)
         # Telescoping sum over the stages; each stage function is frozen outside its own
         # domain, so every term is a product of nonnegative nondecreasing functions of p.
         # Past a stage, its frozen value is the precomputed offset itself (not a recomputed
@@ -170,13 +177,44 @@ class ContactLaw(eqx.Module):
         low_part = jnp.where(rho - p1 >= eps1, low_at_p1, low_part)
         mid_arg = _smooth_max(_smooth_min(rho, p2, eps2, inv_eps2), p1, eps1, inv_eps1)
         mid_value = jnp.where(rho - p2 >= eps2, mid_at_p2, self.mid(mid_arg))
-        mid_part = mid_value - low_at_p1
-        high_part = self.high(_smooth_max(rho, p2, eps2, inv_eps2)) - mid_at_p2
         return (
-            low_part
-            + _smooth_step((rho - p1) * inv_eps1) * mid_part
-            + _smooth_step((rho - p2) * inv_eps2) * high_part
+            low_part,
+            _smooth_step((rho - p1) * inv_eps1),
+            mid_value - low_at_p1,
+            _smooth_step((rho - p2) * inv_eps2),
+            _smooth_max(rho, p2, eps2, inv_eps2),
         )
+
+    def _corners_where_needed(self, rho):
+        """`_corners` to the bit, its rounded corners at p1 and p2 computed only when some
+        lane of the batch (`any_lane`) is near them. Elsewhere every term is exact: at ρ = 0
+        (p ≤ −ε) both steps are 0; past the corner at p2 each stage is its frozen offset,
+        both steps are 1 and the high stage's argument is ρ (`_corners`' own tests). The
+        stages p1 and p2 are some 1e-15 and 1e-12 m at Table 1's values: a smooth RK4
+        step's contact law takes about half the time (BENCHMARKS.md, session 22)."""
+        p1, p2 = self.p1, self.p2
+        _, eps1, eps2 = self.widths
+        inv_eps1, inv_eps2 = self.inverse_widths
+        low_at_p1, mid_at_p2 = self.stage_offsets
+        beyond = ((rho - p1) * inv_eps1 >= 1) & ((rho - p2) * inv_eps2 >= 1)
+        beyond = beyond & (rho - p1 >= eps1) & (rho - p2 >= eps2)
+        at_rest = rho == 0
+
+        def outside(law, rho):
+            zero, one = jnp.zeros_like(rho), jnp.ones_like(rho)
+            low_part = jnp.where(beyond, low_at_p1, zero)
+            step = jnp.where(beyond, one, zero)
+            # At rest `_corners` gives mid(p1) − low(p1) for the mid part, but its step is 0.
+            mid_part = jnp.where(beyond, mid_at_p2 - low_at_p1, zero)
+            return low_part, step, mid_part, step, jnp.where(beyond, rho, p2)
+
+        near = any_lane(jnp.any(~(beyond | at_rest)))
+        return jax.lax.cond(near, ContactLaw._corners, outside, self, rho)
+
+    def _smooth_sum(self, low_part, step1, mid_part, step2, high_arg):
+        _, mid_at_p2 = self.stage_offsets
+        high_part = self.high(high_arg) - mid_at_p2
+        return low_part + step1 * mid_part + step2 * high_part
 
 
 def normal_force(
