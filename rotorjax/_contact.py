@@ -9,13 +9,13 @@ import abc
 from typing import Literal
 
 import equinox as eqx
+import equinox.internal as eqxi
 import jax
 import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, ArrayLike, Float
 
 from ._coating_share import _cubic_root_high, coating_share_closed_form
-from ._lanes import any_lane
 
 CHI = 0.01
 """χ, the "minor penetration" fraction of Eq. (20)."""
@@ -187,7 +187,7 @@ class ContactLaw(eqx.Module):
 
     def _corners_where_needed(self, rho):
         """`_corners` to the bit, its rounded corners at p1 and p2 computed only when some
-        lane of the batch (`any_lane`) is near them. Elsewhere every term is exact: at ρ = 0
+        lane of the batch (`eqxi.unvmap_any`) is near them. Elsewhere every term is exact: at ρ = 0
         (p ≤ −ε) both steps are 0; past the corner at p2 each stage is its frozen offset,
         both steps are 1 and the high stage's argument is ρ (`_corners`' own tests). The
         stages p1 and p2 are some 1e-15 and 1e-12 m at Table 1's values: a smooth RK4
@@ -208,7 +208,7 @@ class ContactLaw(eqx.Module):
             mid_part = jnp.where(beyond, mid_at_p2 - low_at_p1, zero)
             return low_part, step, mid_part, step, jnp.where(beyond, rho, p2)
 
-        near = any_lane(jnp.any(~(beyond | at_rest)))
+        near = eqxi.unvmap_any(~(beyond | at_rest))
         return jax.lax.cond(near, ContactLaw._corners, outside, self, rho)
 
     def _smooth_sum(self, low_part, step1, mid_part, step2, high_arg):

@@ -230,7 +230,7 @@ FREE, CROSSING, FREE_TOO = _state(0.5 * DELTA0, 0.0), _state(DELTA0 - 1e-6, 0.5)
 
 def test_located_step_of_a_lane_does_not_depend_on_the_lanes_beside_it():
     # Beside a lane that crosses the split branch runs; beside one that does not it is
-    # skipped (any_lane). The free lane must get the same bits either way.
+    # skipped (eqxi.unvmap_any). The free lane must get the same bits either way.
     with_crossing, crossed = _located_steps([FREE, CROSSING])
     without_crossing, none_crossed = _located_steps([FREE, FREE_TOO])
     assert crossed.tolist() == [False, True] and none_crossed.tolist() == [False, False]

@@ -1,10 +1,10 @@
 """`LocatedExact`: fixed RK4 steps of the exact law, each contact change located."""
 
+import equinox.internal as eqxi
 import jax
 import jax.numpy as jnp
 
 from .._contact import ExactContact, relative_distance
-from .._lanes import any_lane
 from .._vector_field import contact_law, field_components, penetration
 from ._rk4 import AbstractFixedStep, phase_table, rk4_phased, rotate, tabulated_phase
 
@@ -52,7 +52,7 @@ def located_stepper(coeffs, omega, contact, steps_per_rev):
     inside one step (a graze) are not seen.
 
     Under `vmap` the split (7 more field evaluations) runs only in the steps where some
-    lane crosses (`any_lane`); the lanes that do not cross keep the plain step, so each
+    lane crosses (`eqxi.unvmap_any`); the lanes that do not cross keep the plain step, so each
     lane's result is the same as on its own.
     """
     law = contact_law(coeffs, contact)
@@ -86,7 +86,7 @@ def located_stepper(coeffs, omega, contact, steps_per_rev):
         def plain(_):
             return y_full, jnp.zeros_like(p0)
 
-        y_new, s_cross = jax.lax.cond(any_lane(crossed), split, plain, None)
+        y_new, s_cross = jax.lax.cond(eqxi.unvmap_any(crossed), split, plain, None)
         return y_new, s_cross, crossed
 
     return step, dt
