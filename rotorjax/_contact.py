@@ -146,14 +146,7 @@ class ContactLaw(eqx.Module):
         p = jnp.asarray(penetration)
         if self.widths is None:
             return self._exact(p)
-        # Smoothed positive part of p: contact begins at p = −ε and the onset is C³. This
-        # one divides, so that the force is exactly 0 at p = −ε.
-        rho = _smooth_max(p, 0.0, self.widths[0])
-        # On CPU, where a branch is cheap, the corners at p1 and p2 only when a lane needs them.
-        corners = jax.lax.platform_dependent(
-            self, rho, cpu=ContactLaw._corners_where_needed, default=ContactLaw._corners
-        )
-        return self._smooth_sum(*corners)
+        return _smoothed_force(self, p)
 
     def _exact(self, p):
         p1, p2 = self.p1, self.p2
@@ -215,6 +208,22 @@ class ContactLaw(eqx.Module):
         _, mid_at_p2 = self.stage_offsets
         high_part = self.high(high_arg) - mid_at_p2
         return low_part + step1 * mid_part + step2 * high_part
+
+
+# Eagerly, a branch is a program of its own, traced and compiled at every call (0.25 s, and
+# 0.7 s for a slope): jitted, it is compiled once for its shapes. Inside a jit it is
+# inlined, and the program is the same.
+@jax.jit
+def _smoothed_force(law, p):
+    """The smoothed law at p (`ContactLaw.__call__`)."""
+    # Smoothed positive part of p: contact begins at p = −ε and the onset is C³. This one
+    # divides, so that the force is exactly 0 at p = −ε.
+    rho = _smooth_max(p, 0.0, law.widths[0])
+    # On CPU, where a branch is cheap, the corners at p1 and p2 only when a lane needs them.
+    corners = jax.lax.platform_dependent(
+        law, rho, cpu=ContactLaw._corners_where_needed, default=ContactLaw._corners
+    )
+    return law._smooth_sum(*corners)
 
 
 def normal_force(

@@ -1,10 +1,11 @@
 """The smoothed law's corners at p1 and p2, computed on CPU only when a lane of the batch is
 near them (`ContactLaw._corners_where_needed`): the same law, a lane's force independent of
-the lanes beside it."""
+the lanes beside it, compiled once for eager calls."""
 
 import jax
 import jax.numpy as jnp
 import numpy as np
+from helpers import CompileLog
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -96,3 +97,16 @@ def test_the_corners_are_a_branch_for_the_whole_batch_on_cpu_only():
     law = _law(210e9, 1e-6)
     compiled = jax.jit(jax.vmap(law)).lower(jnp.zeros(BATCH)).compile().as_text()
     assert ("conditional(" in compiled) == (jax.default_backend() == "cpu")
+
+
+def test_eager_calls_and_slopes_compile_once(caplog):
+    # Eagerly, a branch is compiled as its own program: the law is compiled once for its
+    # shapes, not at every call (a notebook's loop over penetrations; a hypothesis test).
+    law = _law(210e9, 1e-6)
+    eps = float(law.widths[0])
+    slope = jax.grad(lambda p: law(p))
+    law(jnp.asarray(-0.99 * eps)), slope(jnp.asarray(-0.99 * eps))  # compile
+    with CompileLog(caplog) as log:
+        for fraction in (0.98, 0.97, 0.5):
+            law(jnp.asarray(-fraction * eps)), slope(jnp.asarray(-fraction * eps))
+    assert log.names == []
