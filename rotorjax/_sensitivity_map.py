@@ -86,11 +86,13 @@ def sensitivity_map(
     opts = _Options(wrt, response, period, steps_per_rev, n_transient, n_record, max_steps,
                     rtol, atol, jnp.asarray(epsilon, dtype=float),
                     None if width is None else jnp.asarray(width, dtype=float))  # fmt: skip
-    point = point_function(_map_point, per_point=per_point)
-    shared, batched = ((opts, (batched, omegas, y0.reshape(-1, 8))) if per_point
-                       else ((y0, opts), (batched, omegas)))  # fmt: skip
+    # One state a point and a traced choice of where to shoot from: one seed and per-point
+    # seeds share one compiled program.
+    seeds = np.broadcast_to(np.asarray(y0), (*shape, 8)).reshape(-1, 8)
+    shared, batched = (opts, jnp.asarray(per_point)), (batched, omegas, seeds)
     # Shooting (optimistix) does not trace under shard_map: the chunks run on one device.
-    out = map_in_chunks(point, shared, batched, chunk_size=chunk_size, shard=False)
+    out = map_in_chunks(point_function(_map_point), shared, batched, chunk_size=chunk_size,
+                        shard=False)  # fmt: skip
     r, gradient, theta, converged, max_multiplier, settled = out
     grid_shape = lambda x: x.reshape(shape + x.shape[1:])  # noqa: E731
     data = {
@@ -124,16 +126,15 @@ def _check_seeds(y0, names, shape, checked):
     return y0
 
 
-def _map_point(shared, batched, *, per_point=False):
+def _map_point(shared, batched):
     """One point of `sensitivity_map`: simulate (for `settled`), then shoot and
-    differentiate (from the simulation's end, or with `per_point` from the point's seed)."""
-    if per_point:
-        opts, (p, omega, y0) = shared, batched
-    else:
-        (y0, opts), (p, omega) = shared, batched
+    differentiate, from the simulation's end (one seed for all points) or from the point's
+    own seed (`from_seed`)."""
+    opts, from_seed = shared
+    p, omega, y0 = batched
     poincare = _stroboscopic_points(p, omega, y0, opts)
     settled = stroboscopic_period(poincare, max_period=opts.period) == opts.period
-    start = y0 if per_point else poincare[-1]
+    start = jnp.where(from_seed, y0, poincare[-1])
     r, gradient, theta, _, converged, max_multiplier = _periodic_point(p, omega, start, opts)
     gradient = jnp.where(converged, gradient, jnp.nan)
     return r, gradient, theta, converged, max_multiplier, settled

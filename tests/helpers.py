@@ -104,32 +104,51 @@ SCHEMES = {
 
 
 class CompileLog:
-    """The names of the functions XLA compiles while the context is open (jax.log_compiles).
+    """The names of the functions XLA compiles while the context is open (jax.log_compiles),
+    from pytest's `caplog`, or with None from a handler of its own (in a module fixture).
 
     The persistent compilation cache does not hide a compile from this log: JAX logs
     "Compiling <name>" before it looks in the cache.
     """
 
-    def __init__(self, caplog):
+    def __init__(self, caplog=None):
         self._caplog = caplog
 
     def __enter__(self):
-        self._caplog.clear()
         self._log = jax.log_compiles(True)
         self._log.__enter__()
-        self._level = self._caplog.at_level(logging.WARNING)
-        self._level.__enter__()
+        if self._caplog is None:
+            self._handler = _Records()
+            logging.getLogger().addHandler(self._handler)
+            self._records = self._handler.records
+        else:
+            self._caplog.clear()
+            self._level = self._caplog.at_level(logging.WARNING)
+            self._level.__enter__()
+            self._records = self._caplog.records
         return self
 
     def __exit__(self, *exc):
-        self._level.__exit__(*exc)
+        if self._caplog is None:
+            logging.getLogger().removeHandler(self._handler)
+        else:
+            self._level.__exit__(*exc)
         self._log.__exit__(*exc)
         self.names = [
             r.getMessage().split()[1]
-            for r in self._caplog.records
+            for r in self._records
             if r.getMessage().startswith("Compiling ")
         ]
         return False
+
+
+class _Records(logging.Handler):
+    def __init__(self):
+        super().__init__(logging.WARNING)
+        self.records = []
+
+    def emit(self, record):
+        self.records.append(record)
 
 
 #: What each study of `python -m studies` writes, in quick mode as in full.

@@ -5,7 +5,7 @@ rub continued from ω = 500 rad/s, against truths that do not continue: Newton s
 import jax
 import numpy as np
 import pytest
-from helpers import FULL_ANNULAR_RUB
+from helpers import FULL_ANNULAR_RUB, CompileLog
 
 import rotorjax as rj
 from rotorjax import _sensitivity_map
@@ -29,6 +29,10 @@ def scale(omega):
     return np.array([delta0] * 4 + [delta0 * omega] * 4)
 
 
+#: What XLA compiled for the one-seed map, and then for the seeded map.
+COMPILED = {}
+
+
 @pytest.fixture(scope="module")
 def seeds():
     return continuation_seeds(PARAMS, AXES, omega=OMEGA_SEED, steps_per_rev=STEPS)
@@ -37,12 +41,24 @@ def seeds():
 @pytest.fixture(scope="module")
 def one_seed_map(seeds):
     y0 = seeds.sel(omega=OMEGA_SEED, E_coating=float(PARAMS.E1)).values
-    return rj.sensitivity_map(PARAMS, AXES, y0=y0, **MAP)
+    with CompileLog() as log:
+        ds = rj.sensitivity_map(PARAMS, AXES, y0=y0, **MAP)
+    COMPILED["one_seed_map"] = log.names
+    return ds
 
 
 @pytest.fixture(scope="module")
-def seeded_map(seeds):
-    return rj.sensitivity_map(PARAMS, AXES, y0=seeds, **MAP)
+def seeded_map(seeds, one_seed_map):
+    with CompileLog() as log:
+        ds = rj.sensitivity_map(PARAMS, AXES, y0=seeds, **MAP)
+    COMPILED["seeded_map"] = log.names
+    return ds
+
+
+def test_one_seed_and_per_point_seeds_share_one_program(seeded_map):
+    # The choice of start is an argument of the map's program, not a static setting.
+    assert "jit(_one_device_call)" in COMPILED["one_seed_map"]
+    assert "jit(_one_device_call)" not in COMPILED["seeded_map"]
 
 
 def orbit(omega, modulus, y_seed):
