@@ -251,7 +251,10 @@ def test_without_jit_a_call_runs_as_usual_and_keeps_nothing(tmp_path):
     with keep_programs(tmp_path), jax.disable_jit():
         out = cached_force(PENETRATION, K_H, K_C, epsilon=1e-6)
     assert _files(tmp_path) == []
-    assert _bits(out) == _bits(normal_force(PENETRATION, K_H, K_C, epsilon=1e-6))
+    # As usual is as the function itself runs without jit: op by op (the smoothed law is
+    # jitted inside, and compiled it rounds some results apart).
+    with jax.disable_jit():
+        assert _bits(out) == _bits(normal_force(PENETRATION, K_H, K_C, epsilon=1e-6))
 
 
 @pytest.mark.parametrize("kept_before", [False, True], ids=["compiled", "loaded"])
