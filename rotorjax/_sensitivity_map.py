@@ -76,7 +76,7 @@ def sensitivity_map(
     names = list(checked)
     shape = tuple(len(checked[n]) for n in names)
     y0 = _check_seeds(y0, names, shape, checked)
-    per_point = y0.ndim > 1
+    from_seed = y0.ndim > 1  # per-point seeds: each point shoots from its own
     mesh = dict(zip(names, np.meshgrid(*checked.values(), indexing="ij"), strict=True))
     omegas = jnp.asarray(mesh.pop("omega").reshape(-1))
     # Every leaf is batched, whatever the axes: grids of one size share one compiled function.
@@ -89,7 +89,7 @@ def sensitivity_map(
     # One state a point and a traced choice of where to shoot from: one seed and per-point
     # seeds share one compiled program.
     seeds = np.broadcast_to(np.asarray(y0), (*shape, 8)).reshape(-1, 8)
-    shared, batched = (opts, jnp.asarray(per_point)), (batched, omegas, seeds)
+    shared, batched = (opts, jnp.asarray(from_seed)), (batched, omegas, seeds)
     # Shooting (optimistix) does not trace under shard_map: the chunks run on one device.
     out = map_in_chunks(point_function(_map_point), shared, batched, chunk_size=chunk_size,
                         shard=False)  # fmt: skip
