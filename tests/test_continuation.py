@@ -268,9 +268,13 @@ def test_grazing_speed_gradient_matches_finite_differences_of_the_relocated_poin
     def grazing_speed(beta):
         return special_point_value(eqx.tree_at(lambda p: p.beta, PARAMS, beta), branch, index)
 
+    # The differences take their values from the gradient's own program (its primal
+    # output): the same Newton solve, and no second compile.
+    speed_and_gradient = jax.value_and_grad(grazing_speed)
     beta, h = jnp.asarray(0.1), 1e-4
-    gradient = float(jax.grad(grazing_speed)(beta))
-    central = (float(grazing_speed(beta + h)) - float(grazing_speed(beta - h))) / (2 * h)
+    gradient = float(speed_and_gradient(beta)[1])
+    up, down = (float(speed_and_gradient(beta + sign * h)[0]) for sign in (1, -1))
+    central = (up - down) / (2 * h)
     np.testing.assert_allclose(gradient, central, rtol=1e-5)
     assert gradient < 0  # axial load softens the shaft: it touches at a lower speed
 

@@ -74,7 +74,10 @@ def test_too_many_contact_changes_in_a_sample_interval():
 
 
 def test_newton_failure_of_shooting():
-    orbit = rj.find_periodic_orbit(rj.RotorParams(), 500.0, Y_RUB, steps_per_rev=64, max_steps=1)
+    # A tolerance that no iterate meets: Newton uses up its steps. (The default steps, so
+    # that the program is test_seeds.py's, compiled once.)
+    orbit = rj.find_periodic_orbit(rj.RotorParams(), 500.0, Y_RUB, steps_per_rev=64, rtol=0.0,
+                                   atol=0.0)  # fmt: skip
     assert not bool(orbit.converged)
     assert rj.STATUS_NAMES[int(orbit.status)] == "newton_failed"
     assert int(status_from_optimistix(optx.RESULTS.successful)) == 0
