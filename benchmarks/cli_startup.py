@@ -26,6 +26,8 @@ from pathlib import Path
 
 COMMANDS = {
     "bifurcation": ["bifurcation", "--json"],
+    # The main job without the Lyapunov tangent: what the cold run costs with a free tangent.
+    "bifurcation_no_lyapunov": ["bifurcation", "--json", "--no-lyapunov"],
     "simulate": ["simulate", "--omega", "110", "--beta", "0.5", "--json"],
 }
 
@@ -73,7 +75,7 @@ def measure(trees, commands, repeats, workdir, phases=False):
                     env["JAX_LOG_COMPILES"] = "1"
                 out = Path(workdir) / f"out-{tree}-{k}"
                 argv = list(COMMANDS[command])
-                if command == "bifurcation":
+                if command.startswith("bifurcation"):
                     argv += ["--out", str(out)]
                 for kind in ("cold", "warm"):
                     wall, cpu, phase = _run(argv, env, workdir)
