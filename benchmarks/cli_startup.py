@@ -32,10 +32,13 @@ COMMANDS = {
 }
 
 
+#: JAX's log line for one XLA compile (`JAX_LOG_COMPILES=1`): the program and its seconds.
+XLA_COMPILE_LOG = re.compile(
+    r"Finished XLA compilation of (?P<program>\S+) in (?P<seconds>[0-9.]+) sec"
+)
 _PHASES = {
     "trace": r"Finished tracing .* in ([0-9.]+) sec",
     "lower": r"Finished jaxpr to MLIR .* in ([0-9.]+) sec",
-    "xla": r"Finished XLA compilation of .* in ([0-9.]+) sec",
 }
 
 
@@ -50,7 +53,8 @@ def _run(argv, env, cwd):
     after = resource.getrusage(resource.RUSAGE_CHILDREN)
     cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
     phases = {k: sum(map(float, re.findall(rx, run.stderr))) for k, rx in _PHASES.items()}
-    phases["programs"] = len(re.findall(_PHASES["xla"], run.stderr))
+    compiles = [float(m["seconds"]) for m in XLA_COMPILE_LOG.finditer(run.stderr)]
+    phases.update(xla=sum(compiles), programs=len(compiles))
     return wall, cpu, phases
 
 

@@ -25,6 +25,8 @@ import subprocess
 import sys
 import tempfile
 
+from .cli_startup import XLA_COMPILE_LOG
+
 #: Run in the child before rotorjax traces anything: the stage loop in place of the stages.
 _PATCH = """
 import jax, jax.numpy as jnp
@@ -66,8 +68,8 @@ if sys.argv[1] == "loop":
     exec(PATCH)
 
 def xla(name):
-    rx = rf"Finished XLA compilation of jit\\({name}\\) in ([0-9.]+) sec"
-    return sum(float(m.group(1)) for r in records for m in [re.match(rx, r)] if m)
+    matches = (re.match(XLA_COMPILE_LOG, r) for r in records)
+    return sum(float(m["seconds"]) for m in matches if m and m["program"] == f"jit({name})")
 
 out = {}
 if sys.argv[2] == "main_job":
@@ -103,7 +105,7 @@ def _child(variant, what, environ=None):
     with tempfile.TemporaryDirectory() as folder:
         env = dict(os.environ, ROTORJAX_HOST_DEVICES="1" if what == "lanes" else "auto",
                    JAX_ENABLE_COMPILATION_CACHE="false", **(environ or {}))  # fmt: skip
-        code = f"PATCH = {_PATCH!r}\n{_MEASURE}"
+        code = f"PATCH = {_PATCH!r}\nXLA_COMPILE_LOG = {XLA_COMPILE_LOG.pattern!r}\n{_MEASURE}"
         run = subprocess.run([sys.executable, "-c", code, variant, what, folder], env=env,
                              cwd=folder, capture_output=True, text=True, check=True)  # fmt: skip
     line = [x for x in run.stdout.splitlines() if x.startswith("RESULT ")][-1]

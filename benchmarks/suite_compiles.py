@@ -14,15 +14,15 @@ import argparse
 import collections
 import logging
 import os
-import re
 import subprocess
 import sys
 import tempfile
 import time
 from pathlib import Path
 
+from .cli_startup import XLA_COMPILE_LOG
+
 _LOG_DIR = "ROTORJAX_SUITE_COMPILES_DIR"
-_XLA = re.compile(r"Finished XLA compilation of (\S+) in ([0-9.]+) sec")
 _current_test = ["(collection)"]
 
 
@@ -33,7 +33,7 @@ class _CompileLines(logging.Handler):
 
     def emit(self, record):
         message = record.getMessage()
-        if _XLA.match(message):
+        if XLA_COMPILE_LOG.match(message):
             self._file.write(f"{time.time():.1f}\t{_current_test[0]}\t{message}\n")
             self._file.flush()
 
@@ -55,8 +55,8 @@ def read(folder: Path) -> list[tuple[float, str, str]]:
     for path in folder.glob("*.tsv"):
         for line in path.read_text().splitlines():
             _, test, message = line.split("\t", 2)
-            match = _XLA.match(message)
-            rows.append((float(match.group(2)), match.group(1), test))
+            match = XLA_COMPILE_LOG.match(message)
+            rows.append((float(match["seconds"]), match["program"], test))
     return rows
 
 
