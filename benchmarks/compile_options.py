@@ -1,0 +1,239 @@
+"""XLA's CPU compile against the run, under LLVM options (tried in session 25, not landed):
+`python -m benchmarks.compile_options`.
+
+The README main job's cold run spends most of its time in XLA's compile, and most of that in
+LLVM (`--timeline`). LLVM's options reach XLA's CPU compiler through
+`--xla_backend_extra_options` (an option that starts with `-`). Each variant here is rotorjax's
+own backend options (every loop one kernel) plus the variant's LLVM options, in fresh
+processes, interleaved over `--repeats` rounds:
+
+- the README main job in the process (`rotorjax --no-cache bifurcation --json`): its first
+  call (with the compile), XLA's compile (JAX's log), the same call twice more (compiled:
+  the run and the writing), and a digest of the dataset's values (the same digest, the same
+  results to the last bit);
+- smooth W9 on the host devices (`bifurcation` without exponents, 401 speeds, 300 + 64
+  revolutions at 256 steps): its first call and three compiled runs;
+- the located exact W9 (the same, `contact="exact", adaptive=False`) and one event-path
+  trajectory, W1 (140 rad/s, `adaptive=True`): three compiled runs each.
+
+A round runs every variant once, in turn first; the table gives each round's compile and the
+medians of the compiled runs. The machine is shared: compare variants within one run.
+
+With `--timeline`, one cold main job a variant runs under `perf record` (where `perf` is
+installed), and its samples are sorted by phase: HLO passes, fusion emitters, LLVM, the run.
+"""
+
+import argparse
+import importlib.util
+import json
+import os
+import shutil
+import statistics
+import subprocess
+import sys
+import tempfile
+from collections import Counter, defaultdict
+from pathlib import Path
+
+from .cli_startup import XLA_COMPILE_LOG
+
+ROOT = Path(__file__).parent.parent
+
+#: The variants: LLVM options added to rotorjax's own backend options.
+VARIANTS = {
+    "rotorjax's default": "",
+    "no LLVM schedulers": "-enable-misched=false,-post-RA-scheduler=false",
+    "no machine scheduler": "-enable-misched=false",
+    "no post-RA scheduler": "-post-RA-scheduler=false",
+    "no loop interleaving": "-force-vector-interleave=1",
+}
+
+_MAIN_JOB = """
+import contextlib, hashlib, io, json, logging, re, sys, time
+from pathlib import Path
+import numpy as np
+records = []
+class _Log(logging.Handler):
+    def emit(self, record):
+        records.append(record.getMessage())
+logging.getLogger("jax").addHandler(_Log())
+import jax
+jax.config.update("jax_log_compiles", True)
+import xarray as xr
+from rotorjax._cli._main import main
+out = sys.argv[1]
+argv = ["--no-cache", "bifurcation", "--json", "--out", out]
+runs = []
+for _ in range(3):
+    start = time.perf_counter()
+    with contextlib.redirect_stdout(io.StringIO()):
+        main(argv)
+    runs.append(time.perf_counter() - start)
+matches = (re.match(XLA_COMPILE_LOG, r) for r in records)
+digest = hashlib.sha256()
+with xr.open_dataset(next(Path(out).glob("*.nc"))) as ds:
+    for name in sorted(ds.data_vars):
+        digest.update(np.ascontiguousarray(ds[name].values).tobytes())
+print(json.dumps({"first_s": runs[0], "again_s": runs[1:], "digest": digest.hexdigest()[:16],
+                  "xla_s": sum(float(m["seconds"]) for m in matches if m)}))
+"""
+
+_W9 = """
+import json, time
+import numpy as np
+import rotorjax as rj
+omegas = np.linspace(100.0, 900.0, 401)
+settings = dict(lyapunov=False, n_transient=300, n_record=64, samples_per_rev=256)
+runs = []
+for _ in range(4):
+    start = time.perf_counter()
+    rj.bifurcation(rj.RotorParams(), omegas, **settings)
+    runs.append(time.perf_counter() - start)
+print(json.dumps({"first_s": runs[0], "runs_s": runs[1:]}))
+"""
+
+
+_EXACT = """
+import json, time
+import jax
+import numpy as np
+import rotorjax as rj
+omegas = np.linspace(100.0, 900.0, 401)
+located = dict(lyapunov=False, contact="exact", adaptive=False, n_transient=300, n_record=64,
+               samples_per_rev=256)
+events = dict(contact="exact", adaptive=True, max_events=64, n_transient=300, n_record=64,
+              samples_per_rev=1)
+out = {}
+for name, call in (("located", lambda: rj.bifurcation(rj.RotorParams(), omegas, **located)),
+                   ("w1_events", lambda: rj.simulate(rj.RotorParams(), 140.0, **events).ys)):
+    runs = []
+    for _ in range(4):
+        start = time.perf_counter()
+        jax.block_until_ready(call())
+        runs.append(time.perf_counter() - start)
+    out[name] = runs
+print(json.dumps(out))
+"""
+
+
+def _platform():
+    """rotorjax's `_platform` module, loaded alone (importing rotorjax would set the flags)."""
+    spec = importlib.util.spec_from_file_location("_rotorjax_platform", ROOT / "rotorjax" /
+                                                  "_platform.py")  # fmt: skip
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def backend_options(llvm: str) -> str:
+    """`--xla_backend_extra_options` with rotorjax's loop option and the LLVM options."""
+    platform = _platform()
+    options = [f"{platform.LOOP_KERNEL_OPTION}={platform.loop_kernel_bytes({})}"]
+    return "--xla_backend_extra_options=" + ",".join(options + ([llvm] if llvm else []))
+
+
+def _environment(llvm: str) -> dict:
+    env = dict(os.environ, JAX_ENABLE_COMPILATION_CACHE="false")
+    env["XLA_FLAGS"] = f"{env.get('XLA_FLAGS', '')} {backend_options(llvm)}".strip()
+    return env
+
+
+def _child(code: str, llvm: str, *args) -> dict:
+    program = f"XLA_COMPILE_LOG = {XLA_COMPILE_LOG.pattern!r}\n{code}"
+    run = subprocess.run([sys.executable, "-c", program, *args], env=_environment(llvm),
+                         cwd=ROOT, capture_output=True, text=True)  # fmt: skip
+    if run.returncode != 0:
+        raise RuntimeError(run.stderr[-3000:])
+    return json.loads(run.stdout.strip().splitlines()[-1])
+
+
+def _phase(frames: str) -> str:
+    if "IrCompiler::operator()" in frames:
+        return "LLVM"
+    if "RunHloPasses" in frames:
+        return "HLO passes"
+    if "FusionCompiler" in frames or "ParallelFusionEmitter" in frames:
+        return "fusion emitters"
+    if "ThunkExecutor" in frames:
+        return "run"
+    return "other"
+
+
+def timeline(llvm: str, rate: int = 499) -> dict:
+    """One cold main job under `perf record`: {phase: (CPU s, first s, last s)} and "wall"."""
+    with tempfile.TemporaryDirectory() as folder:
+        data = Path(folder) / "perf.data"
+        command = [sys.executable, "-m", "rotorjax", "--no-cache", "bifurcation", "--json",
+                   "--out", folder]  # fmt: skip
+        record = ["perf", "record", "-F", str(rate), "-g", "-o", str(data), "--", *command]
+        subprocess.run(record, env=_environment(llvm), cwd=ROOT, capture_output=True, check=True)
+        script = subprocess.run(["perf", "script", "-i", str(data), "-F", "tid,time,ip,sym"],
+                                capture_output=True, text=True, check=True).stdout  # fmt: skip
+    samples = []
+    for line in script.splitlines():
+        head = line.split()
+        if len(head) == 2 and head[1].endswith(":") and head[0].isdigit():
+            samples.append([float(head[1][:-1]), []])
+        elif line.strip() and samples:
+            samples[-1][1].append(line.strip())
+    start, end = samples[0][0], samples[-1][0]
+    counts, times = Counter(), defaultdict(list)
+    for at, stack in samples:
+        phase = _phase(" ".join(stack))
+        counts[phase] += 1
+        times[phase].append(at - start)
+    out = {p: (counts[p] / rate, min(times[p]), max(times[p])) for p in counts}
+    out["wall"] = end - start
+    return out
+
+
+def main(argv=None):
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--repeats", type=int, default=2, help="rounds of every variant")
+    parser.add_argument("--variants", default=",".join(VARIANTS),
+                        help="comma-separated names of VARIANTS")  # fmt: skip
+    parser.add_argument("--timeline", action="store_true", help="a perf timeline of each")
+    args = parser.parse_args(argv)
+    names = args.variants.split(",")
+    rows = {name: {"main": [], "w9": [], "exact": []} for name in names}
+    for k in range(args.repeats):
+        for name in names if k % 2 == 0 else names[::-1]:  # each variant first in turn
+            with tempfile.TemporaryDirectory() as folder:
+                rows[name]["main"].append(_child(_MAIN_JOB, VARIANTS[name], folder))
+            rows[name]["w9"].append(_child(_W9, VARIANTS[name]))
+            rows[name]["exact"].append(_child(_EXACT, VARIANTS[name]))
+            print(name, *(rows[name][w][-1] for w in rows[name]), flush=True)
+    baseline = rows[names[0]]["main"][0]["digest"]
+    print(
+        "| LLVM options | main job: XLA (s) | first (s) | compiled (s) | same results "
+        "| W9 smooth: first (s) | compiled (s) | located exact W9: compiled (s) "
+        "| event path W1: compiled (s) |\n|---|---|---|---|---|---|---|---|---|"
+    )
+    for name in names:
+        main_job, w9 = rows[name]["main"], rows[name]["w9"]
+        same = all(r["digest"] == baseline for r in main_job)
+        cells = [
+            ", ".join(f"{r['xla_s']:.2f}" for r in main_job),
+            ", ".join(f"{r['first_s']:.2f}" for r in main_job),
+            f"{statistics.median(x for r in main_job for x in r['again_s']):.2f}",
+            "yes" if same else "no",
+            ", ".join(f"{r['first_s']:.2f}" for r in w9),
+            f"{statistics.median(x for r in w9 for x in r['runs_s']):.2f}",
+            *(f"{statistics.median(x for r in rows[name]['exact'] for x in r[w][1:]):.3f}"
+              for w in ("located", "w1_events")),
+        ]  # fmt: skip
+        print(f"| {VARIANTS[name] or name} | " + " | ".join(cells) + " |")
+    if args.timeline and shutil.which("perf"):
+        print("\n| LLVM options | phase | CPU (s) | from (s) | to (s) |\n|---|---|---|---|---|")
+        for name in names:
+            phases = timeline(VARIANTS[name])
+            for phase in ("HLO passes", "fusion emitters", "LLVM", "run", "other"):
+                if phase in phases:
+                    cpu, first, last = phases[phase]
+                    print(f"| {VARIANTS[name] or name} | {phase} | {cpu:.2f} | {first:.2f} "
+                          f"| {last:.2f} |")  # fmt: skip
+            print(f"| {VARIANTS[name] or name} | (wall) | | 0 | {phases['wall']:.2f} |")
+
+
+if __name__ == "__main__":
+    main()
