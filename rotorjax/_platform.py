@@ -1,6 +1,6 @@
 """How rotorjax sets JAX up before it starts: every CPU core as a host device, 512-bit
-vectors on a CPU with AVX-512, every loop one CPU kernel, and the command line's persistent
-compilation cache.
+vectors on a CPU with AVX-512, every loop one CPU kernel, LLVM's instruction schedulers
+skipped, and the command line's persistent compilation cache.
 
 Nothing here changes JAX once its backend has started, and the user's own settings win:
 an `XLA_FLAGS` that already sets `--xla_force_host_platform_device_count`,
@@ -18,6 +18,8 @@ ENV_HOST_DEVICES = "ROTORJAX_HOST_DEVICES"
 ENV_VECTOR_WIDTH = "ROTORJAX_CPU_VECTOR_WIDTH"
 #: `on` (default: every loop one CPU kernel), `off` (XLA's own threshold) or a byte threshold.
 ENV_LOOP_KERNELS = "ROTORJAX_CPU_LOOP_KERNELS"
+#: `on` (default: LLVM's instruction schedulers skipped where no JAX plugin is installed) or `off`.
+ENV_FAST_COMPILE = "ROTORJAX_CPU_FAST_COMPILE"
 #: The command line's compilation cache folder, or `off`.
 ENV_CACHE_DIR = "ROTORJAX_CACHE_DIR"
 _DEVICE_FLAG = "--xla_force_host_platform_device_count"
@@ -28,6 +30,9 @@ _EXTRA_OPTIONS_FLAG = "--xla_backend_extra_options"
 LOOP_KERNEL_OPTION = "xla_cpu_small_while_loop_byte_threshold"
 #: `on`'s threshold: every loop rotorjax runs, whatever its batch (2^40 bytes).
 LOOP_KERNEL_BYTES = 2**40
+#: The LLVM options of `ROTORJAX_CPU_FAST_COMPILE=on`: no machine (pre-RA) and no post-RA
+#: instruction scheduling. They only reorder instructions, so no result changes.
+FAST_COMPILE_OPTIONS = ("-enable-misched=false", "-post-RA-scheduler=false")
 _OFF = ("0", "off", "no", "false", "none")
 
 
@@ -140,17 +145,37 @@ def loop_kernel_bytes(environ=os.environ) -> int | None:
     return threshold
 
 
-def use_loop_kernels(environ=os.environ) -> int | None:
-    """Make XLA's CPU compiler compile loops as one kernel, before JAX's backend starts,
-    unless `ROTORJAX_CPU_LOOP_KERNELS` says `off` or the user's `XLA_FLAGS` already sets
-    `--xla_backend_extra_options`. Returns the byte threshold it set, or None. Other
-    backends ignore the option."""
+def fast_compile_options(environ=os.environ, plugins: bool | None = None) -> tuple[str, ...]:
+    """The LLVM options `ROTORJAX_CPU_FAST_COMPILE` asks for: `on`, the default,
+    `FAST_COMPILE_OPTIONS`, which cut XLA's CPU compile of the README main job's program by
+    0.4–2.2 s and change no result (BENCHMARKS.md, session 25); `off`, none. LLVM's options
+    are global, and a GPU's compiler is LLVM too, so none are set where a JAX plugin (a
+    GPU's: the `jax_plugins` package) is installed (`plugins` overrides the check)."""
+    value = environ.get(ENV_FAST_COMPILE, "on").strip().lower()
+    if value in _OFF:
+        return ()
+    if value not in ("", "on"):
+        raise ValueError(f"{ENV_FAST_COMPILE} = {value!r} is not allowed: must be 'on' or 'off'")
+    if plugins is None:
+        import importlib.util
+
+        plugins = importlib.util.find_spec("jax_plugins") is not None
+    return () if plugins else FAST_COMPILE_OPTIONS
+
+
+def use_backend_options(environ=os.environ, plugins: bool | None = None) -> list[str]:
+    """Set XLA's backend options before JAX's backend starts: every loop one CPU kernel
+    (`loop_kernel_bytes`) and LLVM's fast compile (`fast_compile_options`), unless the
+    user's `XLA_FLAGS` already sets `--xla_backend_extra_options`. Returns the options set
+    (a byte threshold as `xla_cpu_small_while_loop_byte_threshold=N`). Other backends
+    ignore the loop option."""
     if _EXTRA_OPTIONS_FLAG in environ.get("XLA_FLAGS", "") or backend_started():
-        return None
+        return []
     threshold = loop_kernel_bytes(environ)
-    if threshold is not None:
-        _add_xla_flag(environ, _EXTRA_OPTIONS_FLAG, f"{LOOP_KERNEL_OPTION}={threshold}")
-    return threshold
+    options = [] if threshold is None else [f"{LOOP_KERNEL_OPTION}={threshold}"]
+    options += fast_compile_options(environ, plugins)
+    _add_xla_flag(environ, _EXTRA_OPTIONS_FLAG, ",".join(options) if options else None)
+    return options
 
 
 def default_cache_dir(environ=os.environ) -> Path:

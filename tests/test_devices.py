@@ -18,12 +18,15 @@ import rotorjax as rj
 from rotorjax._batching import DEFAULT_CHUNK, VECTOR_LANES, chunk_layout
 from rotorjax._cli._main import PROGRAM_FOLDER
 from rotorjax._platform import (
+    FAST_COMPILE_OPTIONS,
     LOOP_KERNEL_BYTES,
     cache_dir,
     cpu_has_avx512,
+    fast_compile_options,
     host_device_count,
     loop_kernel_bytes,
     use_all_cores,
+    use_backend_options,
     vector_width,
 )
 
@@ -228,6 +231,33 @@ def test_a_users_backend_options_win():
     run = _run_with({"XLA_FLAGS": user}, LOOP_SCRIPT)  # rotorjax's default is on
     extra = [f for f in run["flags"].split() if f.startswith("--xla_backend_extra_options")]
     assert extra == [user] and not run["one_kernel"]
+
+
+def test_fast_compile_follows_the_variable_and_the_plugins():
+    assert fast_compile_options({}, plugins=False) == FAST_COMPILE_OPTIONS  # the default
+    assert fast_compile_options({"ROTORJAX_CPU_FAST_COMPILE": "on"}, plugins=False)
+    assert fast_compile_options({"ROTORJAX_CPU_FAST_COMPILE": "off"}, plugins=False) == ()
+    assert fast_compile_options({}, plugins=True) == ()  # a GPU's compiler is LLVM too
+    with pytest.raises(ValueError, match="ROTORJAX_CPU_FAST_COMPILE = 'fast'"):
+        fast_compile_options({"ROTORJAX_CPU_FAST_COMPILE": "fast"})
+
+
+def test_backend_options_join_the_loop_threshold_and_the_llvm_options(monkeypatch):
+    monkeypatch.setattr("rotorjax._platform.backend_started", lambda: False)
+    environ = {"ROTORJAX_CPU_LOOP_KERNELS": "4096"}
+    options = use_backend_options(environ, plugins=False)
+    assert options == ["xla_cpu_small_while_loop_byte_threshold=4096", *FAST_COMPILE_OPTIONS]
+    assert environ["XLA_FLAGS"] == f"--xla_backend_extra_options={','.join(options)}"
+    environ = {"ROTORJAX_CPU_LOOP_KERNELS": "off", "ROTORJAX_CPU_FAST_COMPILE": "off"}
+    assert use_backend_options(environ, plugins=False) == [] and "XLA_FLAGS" not in environ
+
+
+def test_results_do_not_depend_on_fast_compile():
+    slow = _run_with({"ROTORJAX_CPU_FAST_COMPILE": "off"})
+    fast = _run_with({"ROTORJAX_CPU_FAST_COMPILE": "on"})
+    assert FAST_COMPILE_OPTIONS[0] not in slow["flags"]
+    assert all(option in fast["flags"] for option in FAST_COMPILE_OPTIONS)
+    assert slow["results"] == fast["results"]  # to the last bit
 
 
 def test_cache_folder_follows_flag_then_variables():
