@@ -36,6 +36,19 @@ COMMANDS = {
 XLA_COMPILE_LOG = re.compile(
     r"Finished XLA compilation of (?P<program>\S+) in (?P<seconds>[0-9.]+) sec"
 )
+#: The start of a child process's code (`python -c`): JAX's log messages kept in `records`,
+#: its compile log on, and `XLA_COMPILE_LOG`'s pattern (a child cannot import `benchmarks`).
+CHILD_LOG_SETUP = f"""
+import logging
+XLA_COMPILE_LOG = {XLA_COMPILE_LOG.pattern!r}
+records = []
+class _Log(logging.Handler):
+    def emit(self, record):
+        records.append(record.getMessage())
+logging.getLogger("jax").addHandler(_Log())
+import jax
+jax.config.update("jax_log_compiles", True)
+"""
 _PHASES = {
     "trace": r"Finished tracing .* in ([0-9.]+) sec",
     "lower": r"Finished jaxpr to MLIR .* in ([0-9.]+) sec",

@@ -35,7 +35,7 @@ import tempfile
 from collections import Counter, defaultdict
 from pathlib import Path
 
-from .cli_startup import XLA_COMPILE_LOG
+from .cli_startup import CHILD_LOG_SETUP
 
 ROOT = Path(__file__).parent.parent
 
@@ -49,16 +49,9 @@ VARIANTS = {
 }
 
 _MAIN_JOB = """
-import contextlib, hashlib, io, json, logging, re, sys, time
+import contextlib, hashlib, io, json, re, sys, time
 from pathlib import Path
 import numpy as np
-records = []
-class _Log(logging.Handler):
-    def emit(self, record):
-        records.append(record.getMessage())
-logging.getLogger("jax").addHandler(_Log())
-import jax
-jax.config.update("jax_log_compiles", True)
 import xarray as xr
 from rotorjax._cli._main import main
 out = sys.argv[1]
@@ -139,7 +132,7 @@ def _environment(llvm: str) -> dict:
 
 
 def _child(code: str, llvm: str, *args) -> dict:
-    program = f"XLA_COMPILE_LOG = {XLA_COMPILE_LOG.pattern!r}\n{code}"
+    program = f"{CHILD_LOG_SETUP}{code}"
     run = subprocess.run([sys.executable, "-c", program, *args], env=_environment(llvm),
                          cwd=ROOT, capture_output=True, text=True)  # fmt: skip
     if run.returncode != 0:

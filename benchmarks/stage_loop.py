@@ -25,7 +25,7 @@ import subprocess
 import sys
 import tempfile
 
-from .cli_startup import XLA_COMPILE_LOG
+from .cli_startup import CHILD_LOG_SETUP
 
 #: Run in the child before rotorjax traces anything: the stage loop in place of the stages.
 _PATCH = """
@@ -53,15 +53,8 @@ _rk4.rk4_phased = _stage_loop
 """
 
 _MEASURE = """
-import contextlib, io, json, logging, re, sys, time
-import jax
+import contextlib, io, json, re, sys, time
 jax.config.update("jax_enable_x64", True)
-records = []
-class _Log(logging.Handler):
-    def emit(self, record):
-        records.append(record.getMessage())
-logging.getLogger("jax").addHandler(_Log())
-jax.config.update("jax_log_compiles", True)
 import numpy as np
 import rotorjax as rj
 if sys.argv[1] == "loop":
@@ -105,7 +98,7 @@ def _child(variant, what, environ=None):
     with tempfile.TemporaryDirectory() as folder:
         env = dict(os.environ, ROTORJAX_HOST_DEVICES="1" if what == "lanes" else "auto",
                    JAX_ENABLE_COMPILATION_CACHE="false", **(environ or {}))  # fmt: skip
-        code = f"PATCH = {_PATCH!r}\nXLA_COMPILE_LOG = {XLA_COMPILE_LOG.pattern!r}\n{_MEASURE}"
+        code = f"PATCH = {_PATCH!r}\n{CHILD_LOG_SETUP}{_MEASURE}"
         run = subprocess.run([sys.executable, "-c", code, variant, what, folder], env=env,
                              cwd=folder, capture_output=True, text=True, check=True)  # fmt: skip
     line = [x for x in run.stdout.splitlines() if x.startswith("RESULT ")][-1]
