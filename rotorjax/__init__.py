@@ -5,8 +5,10 @@ penetrations and need it (SPEC §2.6). If JAX's backend has not started yet, it 
 exposes every CPU core as a host device (`XLA_FLAGS`), so that batched entry points shard
 over them; `ROTORJAX_HOST_DEVICES=off` (or your own `XLA_FLAGS` device count) prevents it.
 On a CPU with AVX-512 it asks XLA for 512-bit vectors; `ROTORJAX_CPU_VECTOR_WIDTH=off` (or
-your own `--xla_cpu_prefer_vector_width`) prevents it. The paper's equations, one function
-each, are in `rotorjax.equations`.
+your own `--xla_cpu_prefer_vector_width`) prevents it. It makes XLA's CPU compiler compile
+each loop as one kernel and skip LLVM's instruction schedulers (`ROTORJAX_CPU_LOOP_KERNELS=off`
+and `ROTORJAX_CPU_FAST_COMPILE=off`, or your own `--xla_backend_extra_options`, prevent it).
+The paper's equations, one function each, are in `rotorjax.equations`.
 """
 
 import importlib as _importlib
