@@ -1,11 +1,11 @@
-"""XLA's CPU compile against the run, under LLVM options (tried in session 25, not landed):
-`python -m benchmarks.compile_options`.
+"""XLA's CPU compile against the run, under LLVM options (session 25; both instruction
+schedulers skipped is rotorjax's default since): `python -m benchmarks.compile_options`.
 
 The README main job's cold run spends most of its time in XLA's compile, and most of that in
 LLVM (`--timeline`). LLVM's options reach XLA's CPU compiler through
 `--xla_backend_extra_options` (an option that starts with `-`). Each variant here is rotorjax's
-own backend options (every loop one kernel) plus the variant's LLVM options, in fresh
-processes, interleaved over `--repeats` rounds:
+loop option (every loop one kernel) plus the variant's LLVM options, in fresh processes,
+interleaved over `--repeats` rounds:
 
 - the README main job in the process (`rotorjax --no-cache bifurcation --json`): its first
   call (with the compile), XLA's compile (JAX's log), the same call twice more (compiled:
@@ -39,9 +39,10 @@ from .cli_startup import CHILD_LOG_SETUP
 
 ROOT = Path(__file__).parent.parent
 
-#: The variants: LLVM options added to rotorjax's own backend options.
+#: The variants: LLVM options added to rotorjax's loop option. "no LLVM schedulers" is
+#: rotorjax's default since session 25 (`rotorjax._platform.FAST_COMPILE_OPTIONS`).
 VARIANTS = {
-    "rotorjax's default": "",
+    "LLVM's defaults": "",
     "no LLVM schedulers": "-enable-misched=false,-post-RA-scheduler=false",
     "no machine scheduler": "-enable-misched=false",
     "no post-RA scheduler": "-post-RA-scheduler=false",

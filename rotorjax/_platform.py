@@ -148,7 +148,7 @@ def loop_kernel_bytes(environ=os.environ) -> int | None:
 def fast_compile_options(environ=os.environ, plugins: bool | None = None) -> tuple[str, ...]:
     """The LLVM options `ROTORJAX_CPU_FAST_COMPILE` asks for: `on`, the default,
     `FAST_COMPILE_OPTIONS`, which cut XLA's CPU compile of the README main job's program by
-    0.4–2.2 s and change no result (BENCHMARKS.md, session 25); `off`, none. LLVM's options
+    0.2–2.2 s and change no result (BENCHMARKS.md, session 25); `off`, none. LLVM's options
     are global, and a GPU's compiler is LLVM too, so none are set where a JAX plugin (a
     GPU's: the `jax_plugins` package) is installed (`plugins` overrides the check)."""
     value = environ.get(ENV_FAST_COMPILE, "on").strip().lower()
