@@ -35,6 +35,7 @@ import tempfile
 from collections import Counter, defaultdict
 from pathlib import Path
 
+from ._worker import W9
 from .cli_startup import CHILD_LOG_SETUP
 
 ROOT = Path(__file__).parent.parent
@@ -76,8 +77,9 @@ _W9 = """
 import json, time
 import numpy as np
 import rotorjax as rj
-omegas = np.linspace(100.0, 900.0, 401)
-settings = dict(lyapunov=False, n_transient=300, n_record=64, samples_per_rev=256)
+omegas = np.linspace(W9["omega_min"], W9["omega_max"], W9["n_omega"])
+settings = dict(lyapunov=False, n_transient=W9["n_transient"], n_record=W9["n_record"],
+                samples_per_rev=W9["steps"])
 runs = []
 for _ in range(4):
     start = time.perf_counter()
@@ -92,11 +94,11 @@ import json, time
 import jax
 import numpy as np
 import rotorjax as rj
-omegas = np.linspace(100.0, 900.0, 401)
-located = dict(lyapunov=False, contact="exact", adaptive=False, n_transient=300, n_record=64,
-               samples_per_rev=256)
-events = dict(contact="exact", adaptive=True, max_events=64, n_transient=300, n_record=64,
-              samples_per_rev=1)
+omegas = np.linspace(W9["omega_min"], W9["omega_max"], W9["n_omega"])
+revolutions = dict(n_transient=W9["n_transient"], n_record=W9["n_record"])
+located = dict(lyapunov=False, contact="exact", adaptive=False, samples_per_rev=W9["steps"],
+               **revolutions)
+events = dict(contact="exact", adaptive=True, max_events=64, samples_per_rev=1, **revolutions)
 out = {}
 for name, call in (("located", lambda: rj.bifurcation(rj.RotorParams(), omegas, **located)),
                    ("w1_events", lambda: rj.simulate(rj.RotorParams(), 140.0, **events).ys)):
@@ -133,7 +135,7 @@ def _environment(llvm: str) -> dict:
 
 
 def _child(code: str, llvm: str, *args) -> dict:
-    program = f"{CHILD_LOG_SETUP}{code}"
+    program = f"{CHILD_LOG_SETUP}W9 = {W9!r}\n{code}"  # the workload, `_worker.W9`
     run = subprocess.run([sys.executable, "-c", program, *args], env=_environment(llvm),
                          cwd=ROOT, capture_output=True, text=True)  # fmt: skip
     if run.returncode != 0:
