@@ -220,7 +220,7 @@ class PeriodicOrbit(eqx.Module):
         return jnp.max(jnp.abs(self.multipliers)) < 1
 
 
-@disk_cached_jit
+@disk_cached_jit(loop_kernels=False)
 def _find_periodic_orbit(params, omega, y_seed, cfg, contact, period, rtol, atol, max_steps):
     import optimistix as optx  # here, so that the exponents alone do not import it
 

@@ -9,6 +9,7 @@ an `XLA_FLAGS` that already sets `--xla_force_host_platform_device_count`,
 """
 
 import os
+import re
 import sys
 from pathlib import Path
 
@@ -16,7 +17,8 @@ from pathlib import Path
 ENV_HOST_DEVICES = "ROTORJAX_HOST_DEVICES"
 #: `auto` (default: 512 where the CPU has AVX-512), a vector width in bits, or `off`.
 ENV_VECTOR_WIDTH = "ROTORJAX_CPU_VECTOR_WIDTH"
-#: `on` (default: every loop one CPU kernel), `off` (XLA's own threshold) or a byte threshold.
+#: `on` (default: every loop one CPU kernel, but in the Newton programs of
+#: `without_loop_kernels`), `all` (theirs too), `off` (XLA's own threshold) or a byte threshold.
 ENV_LOOP_KERNELS = "ROTORJAX_CPU_LOOP_KERNELS"
 #: `on` (default: LLVM's instruction schedulers skipped where no JAX plugin is installed) or `off`.
 ENV_FAST_COMPILE = "ROTORJAX_CPU_FAST_COMPILE"
@@ -131,7 +133,7 @@ def loop_kernel_bytes(environ=os.environ) -> int | None:
     value = environ.get(ENV_LOOP_KERNELS, "on").strip().lower()
     if value in _OFF:
         return None
-    if value in ("", "on"):
+    if value in ("", "on", "all"):
         return LOOP_KERNEL_BYTES
     try:
         threshold = int(value)
@@ -139,10 +141,30 @@ def loop_kernel_bytes(environ=os.environ) -> int | None:
         threshold = -1
     if threshold < 0:
         raise ValueError(
-            f"{ENV_LOOP_KERNELS} = {value!r} is not allowed: must be 'off', 'on' or an "
-            "integer >= 0 (bytes)"
+            f"{ENV_LOOP_KERNELS} = {value!r} is not allowed: must be 'off', 'on', 'all' or "
+            "an integer >= 0 (bytes)"
         )
     return threshold
+
+
+#: XLA's CPU pass that makes a while loop one kernel (`LOOP_KERNEL_OPTION`).
+LOOP_KERNEL_PASS = "small-while-loop-hoisting"
+
+
+def without_loop_kernels(environ=os.environ) -> dict[str, str]:
+    """Compiler options (`jax.jit`'s `compiler_options`) that leave one program's loops as
+    XLA's CPU thunks, a kernel launch per fusion and step: `LOOP_KERNEL_PASS` joins the
+    passes the user's `XLA_FLAGS` disables. rotorjax gives them to its Newton programs
+    (shooting, continuation, special points), whose loops carry Jacobians of second order:
+    LLVM compiled such a loop as one kernel for about 1.5× as long, and they run a few times,
+    unbatched (BENCHMARKS.md, session 26). Only under `ROTORJAX_CPU_LOOP_KERNELS=on`, the
+    default: `all`, `off` or a byte threshold holds for every program. Other backends have
+    no such pass and ignore it."""
+    if environ.get(ENV_LOOP_KERNELS, "on").strip().lower() not in ("", "on"):
+        return {}
+    disabled = re.findall(r"--xla_disable_hlo_passes=(\S+)", environ.get("XLA_FLAGS", ""))
+    passes = [name for names in disabled for name in names.split(",") if name]
+    return {"xla_disable_hlo_passes": ",".join(dict.fromkeys([*passes, LOOP_KERNEL_PASS]))}
 
 
 def fast_compile_options(environ=os.environ, plugins: bool | None = None) -> tuple[str, ...]:

@@ -41,6 +41,8 @@ import equinox as eqx
 import jax
 import numpy as np
 
+from ._platform import without_loop_kernels
+
 _FOLDER: contextvars.ContextVar[Path | None] = contextvars.ContextVar(
     "rotorjax_program_folder", default=None
 )
@@ -108,9 +110,14 @@ def _quietly(task):
         pass
 
 
-def disk_cached_jit(fn):
-    """`eqx.filter_jit(fn)`, whose compiled programs `keep_programs` keeps on disk."""
-    return _DiskCachedJit(fn)
+def disk_cached_jit(fn=None, *, loop_kernels: bool = True):
+    """`eqx.filter_jit(fn)`, whose compiled programs `keep_programs` keeps on disk. With
+    `loop_kernels=False` its loops stay XLA's CPU thunks under the default
+    `ROTORJAX_CPU_LOOP_KERNELS=on` (`_platform.without_loop_kernels`). Also a decorator
+    with arguments."""
+    if fn is None:
+        return functools.partial(disk_cached_jit, loop_kernels=loop_kernels)
+    return _DiskCachedJit(fn, loop_kernels)
 
 
 class _Unnameable(Exception):
@@ -118,16 +125,20 @@ class _Unnameable(Exception):
 
 
 class _DiskCachedJit:
-    def __init__(self, fn):
+    def __init__(self, fn, loop_kernels=True):
         self._fn = fn
-        self._jitted = eqx.filter_jit(fn)
+        self._options = {} if loop_kernels else without_loop_kernels()
+        self._jitted = eqx.filter_jit(fn, compiler_options=self._options or None)
+        self._nested = eqx.filter_jit(fn)  # staged into another program: no options
         functools.update_wrapper(self, fn)
 
     def __call__(self, *args, **kwargs):
         folder = _FOLDER.get()
         leaves, treedef = jax.tree_util.tree_flatten((args, kwargs))
-        if (folder is None or _inside_a_trace(leaves)
-                or any(jax.config.values.get(flag) for flag in _AS_USUAL_CONFIG)):  # fmt: skip
+        if _inside_a_trace(leaves):
+            staged = _staged_into_another_program()
+            return (self._nested if staged else self._jitted)(*args, **kwargs)
+        if folder is None or any(jax.config.values.get(flag) for flag in _AS_USUAL_CONFIG):
             return self._jitted(*args, **kwargs)
         try:
             key = program_key(self._fn, leaves, treedef)
@@ -169,7 +180,7 @@ class _DiskCachedJit:
         lowered = jax.jit(flat).lower(*[leaves[i] for i in dynamic_index])
         _start_meanwhile()
         with _fresh_compile() as fresh:
-            compiled = lowered.compile()
+            compiled = lowered.compile(self._options or None)
         targets = _custom_call_targets(lowered)
         blob = pickle.dumps(None)  # not kept: later processes trace it as usual
         if fresh and all(_loadable(target) for target in targets):
@@ -237,6 +248,18 @@ def _inside_a_trace(leaves) -> bool:
     except ImportError:  # cannot tell: only traced arguments count
         return False
     return not trace_state_clean()
+
+
+def _staged_into_another_program() -> bool:
+    """Whether a call may be staged into an enclosing program, where JAX refuses compiler
+    options: anywhere but under `jax.jvp` and `jax.vmap` alone, where it is a program of
+    its own (`jax.grad` stages its tangent; so do `jax.jit` and a loop's body)."""
+    try:
+        from jax._src.core import trace_ctx, unsafe_get_trace_stack
+    except ImportError:  # cannot tell
+        return True
+    own = ("EvalTrace", "JVPTrace", "BatchTrace")
+    return any(type(t).__name__ not in own for t in unsafe_get_trace_stack(trace_ctx.trace))
 
 
 def _function_name(fn) -> str:

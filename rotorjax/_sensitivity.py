@@ -291,7 +291,7 @@ def _trajectory_point(params, omega, y0, opts: _Options):
 
 
 # Kept on disk by the command line (`rotorjax._program_cache`) where they can be.
-_periodic_jit = disk_cached_jit(_periodic_point)
+_periodic_jit = disk_cached_jit(_periodic_point, loop_kernels=False)
 _trajectory_jit = disk_cached_jit(_trajectory_point)
 _stroboscopic_jit = disk_cached_jit(_stroboscopic_points)
 _window_response_jit = disk_cached_jit(_window_response)

@@ -28,6 +28,7 @@ from rotorjax._platform import (
     use_all_cores,
     use_backend_options,
     vector_width,
+    without_loop_kernels,
 )
 
 #: As hex floats: `bifurcation` (sharded fixed steps, exponents included), `grid` (sharded),
@@ -203,6 +204,7 @@ def test_loop_kernels_follow_the_variable():
     assert loop_kernel_bytes({"ROTORJAX_CPU_LOOP_KERNELS": ""}) == LOOP_KERNEL_BYTES
     assert loop_kernel_bytes({"ROTORJAX_CPU_LOOP_KERNELS": "off"}) is None  # XLA's own
     assert loop_kernel_bytes({"ROTORJAX_CPU_LOOP_KERNELS": "on"}) == LOOP_KERNEL_BYTES
+    assert loop_kernel_bytes({"ROTORJAX_CPU_LOOP_KERNELS": "all"}) == LOOP_KERNEL_BYTES
     assert loop_kernel_bytes({"ROTORJAX_CPU_LOOP_KERNELS": "4096"}) == 4096
     for bad in ("-1", "big"):
         with pytest.raises(ValueError, match=f"ROTORJAX_CPU_LOOP_KERNELS = '{bad}'"):
@@ -224,6 +226,18 @@ def test_the_step_loop_is_one_kernel_unless_turned_off(setting):
     run = _run_with(asked, LOOP_SCRIPT)
     assert run["one_kernel"] is (setting is None)
     assert ("xla_cpu_small_while_loop_byte_threshold" in run["flags"]) is (setting is None)
+
+
+def test_newton_programs_without_loop_kernels_add_the_pass_to_the_users_disabled_ones():
+    assert without_loop_kernels({}) == {"xla_disable_hlo_passes": "small-while-loop-hoisting"}
+    user = {"XLA_FLAGS": "--xla_disable_hlo_passes=algsimp,cse --xla_foo=1"}
+    assert without_loop_kernels(user) == {
+        "xla_disable_hlo_passes": "algsimp,cse,small-while-loop-hoisting"
+    }
+    user = {"XLA_FLAGS": "--xla_disable_hlo_passes=small-while-loop-hoisting"}
+    assert without_loop_kernels(user) == {"xla_disable_hlo_passes": "small-while-loop-hoisting"}
+    for setting in ("all", "off", "4096"):  # one setting for every program
+        assert without_loop_kernels({"ROTORJAX_CPU_LOOP_KERNELS": setting}) == {}
 
 
 def test_a_users_backend_options_win():

@@ -257,6 +257,51 @@ def test_without_jit_a_call_runs_as_usual_and_keeps_nothing(tmp_path):
         assert _bits(out) == _bits(normal_force(PENETRATION, K_H, K_C, epsilon=1e-6))
 
 
+def _decay(y0, rate):
+    return jax.lax.fori_loop(0, 50, lambda i, y: y - rate * y * y, y0)
+
+
+#: The same loop, compiled as one kernel (the default) and as XLA's thunks.
+decay_kernel = disk_cached_jit(_decay)
+decay_thunks = disk_cached_jit(_decay, loop_kernels=False)
+DECAY_Y0, DECAY_RATE = jnp.linspace(0.1, 1.0, 16), jnp.asarray(0.01)
+
+
+def _one_kernel(compiled) -> bool:
+    """Whether XLA hoisted the loop into one kernel (a JAX or an equinox `Compiled`)."""
+    return "xla_cpu_small_call" in getattr(compiled, "compiled", compiled).as_text()
+
+
+def test_loop_kernels_false_compiles_the_loop_as_thunks(tmp_path, new_process, monkeypatch):
+    assert _one_kernel(decay_kernel._jitted.lower(DECAY_Y0, DECAY_RATE).compile())
+    assert not _one_kernel(decay_thunks._jitted.lower(DECAY_Y0, DECAY_RATE).compile())
+    monkeypatch.setattr(_program_cache, "_trusted", lambda module: True)  # keep this test's
+    with keep_programs(tmp_path):
+        decay_thunks(DECAY_Y0, DECAY_RATE)
+    (kept,) = _program_cache._LOADED.values()  # the program this call compiled and wrote
+    assert len(_files(tmp_path)) == 1 and not _one_kernel(kept[0])
+
+
+def test_loop_kernels_false_under_jit_is_traced_into_the_enclosing_program():
+    # JAX refuses compiler options on a nested jit: the enclosing program decides.
+    outer = jax.jit(lambda rate: decay_thunks(DECAY_Y0, rate))
+    assert _one_kernel(outer.lower(DECAY_RATE).compile())
+    expected = [float(y) for y in _decay(DECAY_Y0, 0.02)]
+    assert [float(y) for y in outer(jnp.asarray(0.02))] == pytest.approx(expected, rel=1e-14)
+
+
+def test_loop_kernels_false_under_jvp_alone_keeps_its_options(caplog):
+    # Under `jax.jvp` without jit the derivative is a program of its own (JAX would refuse
+    # the options if it were staged): the same values as without jit, to rounding.
+    with CompileLog(caplog) as log:
+        value, slope = jax.jvp(lambda r: decay_thunks(DECAY_Y0, r), (DECAY_RATE,), (1.0,))
+    assert any("_decay" in name for name in log.names)
+    expected = jax.jvp(lambda r: _decay(DECAY_Y0, r), (DECAY_RATE,), (1.0,))
+    assert np.allclose(value, expected[0], rtol=1e-14) and np.allclose(
+        slope, expected[1], rtol=1e-12
+    )
+
+
 @pytest.mark.parametrize("kept_before", [False, True], ids=["compiled", "loaded"])
 def test_meanwhile_runs_its_task_once_in_another_thread_when_a_program_starts(
     tmp_path, new_process, kept_before

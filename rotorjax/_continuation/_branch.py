@@ -4,7 +4,6 @@ its special points, as an `xarray.Dataset`."""
 import dataclasses
 import warnings
 
-import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -258,7 +257,7 @@ def _free_grazing(residual, branch, point, args, rtol, atol):
     return SpecialPoint("grazing", u, multipliers, point.frequency, k)
 
 
-_solve_defining_system = eqx.filter_jit(solve_defining_system)
+_solve_defining_system = disk_cached_jit(solve_defining_system, loop_kernels=False)
 
 
 def _stability_sides(points, stable, contact):

@@ -78,7 +78,7 @@ def branch_tests(branch: Branch, extra_tests=()):
     )
 
 
-@disk_cached_jit
+@disk_cached_jit(loop_kernels=False)
 def _locate(residual, u_a, u_b, t_a, f_a, f_b, which, args, extra_tests, rtol, atol, max_newton,
             xtol, max_iter):  # fmt: skip
     """The zero of test function `which` between branch points u_a and u_b (values f_a, f_b
@@ -190,7 +190,7 @@ def locate_special_points(
     return found
 
 
-@disk_cached_jit
+@disk_cached_jit(loop_kernels=False)
 def period_doubled_start(doubled, u_star, monodromy, h, args, rtol, atol, max_newton):
     """A point of the period-doubled branch near a period-doubling point u_star: from
     u_star + h v, v the eigenvector of the multiplier nearest −1 of `monodromy` (M = P_x),

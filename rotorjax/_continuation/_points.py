@@ -100,7 +100,7 @@ def special_point_value(
     return _solve(residual, kind, u0, args, as_float(rtol), as_float(atol), max_steps)
 
 
-@disk_cached_jit
+@disk_cached_jit(loop_kernels=False)
 def _solve(residual, kind, u0, args, rtol, atol, max_steps):
     solution = optx.root_find(_defining_system(residual, kind), optx.Newton(rtol=rtol, atol=atol),
                               u0, args=args, max_steps=max_steps)  # fmt: skip
