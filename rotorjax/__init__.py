@@ -6,8 +6,9 @@ exposes every CPU core as a host device (`XLA_FLAGS`), so that batched entry poi
 over them; `ROTORJAX_HOST_DEVICES=off` (or your own `XLA_FLAGS` device count) prevents it.
 On a CPU with AVX-512 it asks XLA for 512-bit vectors; `ROTORJAX_CPU_VECTOR_WIDTH=off` (or
 your own `--xla_cpu_prefer_vector_width`) prevents it. It makes XLA's CPU compiler compile
-each loop as one kernel and skip LLVM's instruction schedulers (`ROTORJAX_CPU_LOOP_KERNELS=off`
-and `ROTORJAX_CPU_FAST_COMPILE=off`, or your own `--xla_backend_extra_options`, prevent it).
+each loop as one kernel, but in Newton's programs, and skip LLVM's instruction schedulers
+(`ROTORJAX_CPU_LOOP_KERNELS=off` and `ROTORJAX_CPU_FAST_COMPILE=off`, or your own
+`--xla_backend_extra_options`, prevent it).
 The paper's equations, one function each, are in `rotorjax.equations`.
 """
 

@@ -1,0 +1,150 @@
+"""What compiling their loops as single CPU kernels costs rotorjax's Newton programs:
+`python -m benchmarks.newton_programs [--repeats N] [--special]` (from the repository root).
+
+Each workload runs in a fresh process with no compilation cache, once with
+`ROTORJAX_CPU_LOOP_KERNELS=all` (every loop one kernel, as before session 26) and once with
+`on`, the default (the loops of shooting, continuation and special points stay XLA's
+thunks), interleaved, each setting first in turn. For each: XLA's compile time (JAX's log),
+the first call (tracing, compiling and running) and the same call again (compiled, run
+only), and the results, which the two settings must give to rounding.
+
+- `shooting`: `find_periodic_orbit` of the full annular rub at β = 0, ω = 500 rad/s;
+- `sensitivity`: its periodic sensitivity to E1 = E2 and k_s (`method="periodic"`);
+- `continuation`: the period-1 branch over 450–560 rad/s from its own seed;
+- `special` (with `--special`, about a minute a process): the ks_design study's
+  Neimark–Sacker point at β = 0.5 solved again, and its forward-mode derivative in ln k_s
+  (`special_point_value` under `jax.jvp`, as the study's slopes).
+"""
+
+import argparse
+import json
+import os
+import statistics
+import subprocess
+import sys
+from pathlib import Path
+
+from .cli_startup import CHILD_LOG_SETUP
+
+ROOT = Path(__file__).resolve().parent.parent
+SETTINGS = ("all", "on")
+
+_SEED = """
+import time
+import jax, jax.numpy as jnp, numpy as np
+import rotorjax as rj
+params = rj.RotorParams()
+seed = np.asarray(rj.simulate(params, 500.0, n_transient=600, n_record=2).poincare[-1])
+"""
+
+WORKLOADS = {
+    "shooting": _SEED
+    + """
+def call():
+    orbit = rj.find_periodic_orbit(params, 500.0, seed)
+    return np.asarray(orbit.y0)
+""",
+    "sensitivity": _SEED
+    + """
+def call():
+    s = rj.sensitivity(params, 500.0, method="periodic", y0=seed)
+    return np.concatenate([np.ravel(s.value), np.ravel(s.gradient)])
+""",
+    "continuation": _SEED
+    + """
+def call():
+    ds = rj.continuation(params, "omega", 450.0, 560.0, omega=500.0, y_seed=seed)
+    return np.concatenate([ds.omega.values, [ds.sizes["point"]]])
+""",
+    "special": """
+import sys, time
+import equinox as eqx, jax, jax.numpy as jnp, numpy as np
+sys.path.insert(0, ".")
+import rotorjax as rj
+from studies import ks_design
+params, branch = ks_design.branch_at(ks_design.K_START)
+kinds = list(branch.special_type.values)
+index = max(i for i, kind in enumerate(kinds) if kind == "neimark_sacker")
+log_k = jnp.log(jnp.asarray(params.k_s, dtype=float))
+def speed(x):
+    return rj.special_point_value(eqx.tree_at(lambda p: p.k_s, params, jnp.exp(x)), branch, index)
+def call():
+    value, slope = jax.jvp(speed, (log_k,), (jnp.ones(()),))
+    return np.asarray([value, slope])
+""",
+}
+
+_TIMED = """
+import json, re
+before = len(records)
+start = time.perf_counter()
+first = call()
+first_s = time.perf_counter() - start
+xla = sum(float(m.group("seconds")) for r in records[before:]
+          for m in [re.search(XLA_COMPILE_LOG, r)] if m)
+start = time.perf_counter()
+again = call()
+again_s = time.perf_counter() - start
+assert np.array_equal(first, again, equal_nan=True)
+print(json.dumps({"xla": xla, "first": first_s, "again": again_s,
+                  "result": [float(x) for x in np.ravel(first)]}))
+"""
+
+
+def run_one(workload: str, setting: str) -> dict:
+    """One fresh process: `workload` under `ROTORJAX_CPU_LOOP_KERNELS=setting`."""
+    env = {**os.environ, "ROTORJAX_CPU_LOOP_KERNELS": setting}
+    env.pop("JAX_COMPILATION_CACHE_DIR", None)
+    code = CHILD_LOG_SETUP + WORKLOADS[workload] + _TIMED
+    done = subprocess.run([sys.executable, "-c", code], env=env, cwd=ROOT,
+                          capture_output=True, text=True)  # fmt: skip
+    if done.returncode != 0:
+        raise RuntimeError(f"{workload} ({setting}): {done.stderr[-3000:]}")
+    return json.loads(done.stdout.strip().splitlines()[-1])
+
+
+def _largest_relative_difference(a, b) -> float:
+    pairs = [(x, y) for x, y in zip(a, b, strict=True) if x == x and y == y]
+    return max((abs(x - y) / max(abs(x), abs(y), 1e-300) for x, y in pairs), default=0.0)
+
+
+def main(argv=None):
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--repeats", type=int, default=2)
+    parser.add_argument("--special", action="store_true", help="also the special point")
+    parser.add_argument("--workloads", default="shooting,sensitivity,continuation")
+    args = parser.parse_args(argv)
+    workloads = args.workloads.split(",") + (["special"] if args.special else [])
+    runs = {(w, s): [] for w in workloads for s in SETTINGS}
+    for repeat in range(args.repeats):
+        order = SETTINGS if repeat % 2 == 0 else SETTINGS[::-1]
+        for workload in workloads:
+            for setting in order:
+                out = run_one(workload, setting)
+                runs[workload, setting].append(out)
+                print(
+                    f"{workload:>12} {setting:>3}: XLA {out['xla']:6.2f} s, first "
+                    f"{out['first']:6.2f} s, again {out['again']:6.3f} s",
+                    flush=True,
+                )
+    print(
+        "\n| workload | loop kernels | XLA (s) | first call (s) | again, compiled (s) "
+        "| results, largest relative difference |"
+    )
+    print("|---|---|---|---|---|---|")
+    for workload in workloads:
+        reference = runs[workload, "all"][0]["result"]
+        for setting in SETTINGS:
+            done = runs[workload, setting]
+            cells = [", ".join(f"{r[key]:.2f}" for r in done) for key in ("xla", "first")]
+            again = statistics.median(r["again"] for r in done)
+            difference = max(_largest_relative_difference(reference, r["result"]) for r in done)
+            label = "every loop (`all`)" if setting == "all" else "not Newton's (`on`)"
+            print(
+                f"| {workload} | {label} | {cells[0]} | {cells[1]} | {again:.3f} "
+                f"| {difference:.1e} |"
+            )
+
+
+if __name__ == "__main__":
+    main()
