@@ -155,9 +155,9 @@ def without_loop_kernels(environ=os.environ) -> dict[str, str]:
     """Compiler options (`jax.jit`'s `compiler_options`) that leave one program's loops as
     XLA's CPU thunks, a kernel launch per fusion and step: `LOOP_KERNEL_PASS` joins the
     passes the user's `XLA_FLAGS` disables. rotorjax gives them to its Newton programs
-    (shooting, continuation, special points), whose loops carry Jacobians of second order:
-    LLVM compiled such a loop as one kernel for about 1.5× as long, and they run a few times,
-    unbatched (BENCHMARKS.md, session 26). Only under `ROTORJAX_CPU_LOOP_KERNELS=on`, the
+    (shooting, periodic sensitivities, special points), whose loops carry Jacobians of
+    second order: as one kernel LLVM compiled them for up to 1.5× as long, and they run a
+    few times, unbatched (BENCHMARKS.md, session 26). Only under `ROTORJAX_CPU_LOOP_KERNELS=on`, the
     default: `all`, `off` or a byte threshold holds for every program. Other backends have
     no such pass and ignore it."""
     if environ.get(ENV_LOOP_KERNELS, "on").strip().lower() not in ("", "on"):

@@ -129,7 +129,8 @@ class _DiskCachedJit:
         self._fn = fn
         self._options = {} if loop_kernels else without_loop_kernels()
         self._jitted = eqx.filter_jit(fn, compiler_options=self._options or None)
-        self._nested = eqx.filter_jit(fn)  # staged into another program: no options
+        # Staged into another program JAX takes no options: `fn` traced into it.
+        self._nested = eqx.filter_jit(fn) if self._options else self._jitted
         functools.update_wrapper(self, fn)
 
     def __call__(self, *args, **kwargs):
