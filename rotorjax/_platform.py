@@ -130,7 +130,7 @@ def loop_kernel_bytes(environ=os.environ) -> int | None:
     kernel, not as a kernel launch per fusion and step: one trajectory's event path runs
     about 3× faster and W9's smooth steps 1.13× on two devices (BENCHMARKS.md). What shares
     a kernel decides where a*b + c becomes one FMA, so `off` changes the last bits."""
-    value = environ.get(ENV_LOOP_KERNELS, "on").strip().lower()
+    value = _loop_kernel_setting(environ)
     if value in _OFF:
         return None
     if value in ("", "on", "all"):
@@ -157,14 +157,18 @@ def without_loop_kernels(environ=os.environ) -> dict[str, str]:
     passes the user's `XLA_FLAGS` disables. rotorjax gives them to its Newton programs
     (shooting, periodic sensitivities, special points), whose loops carry Jacobians of
     second order: as one kernel LLVM compiled them for up to 1.5× as long, and they run a
-    few times, unbatched (BENCHMARKS.md, session 26). Only under `ROTORJAX_CPU_LOOP_KERNELS=on`, the
-    default: `all`, `off` or a byte threshold holds for every program. Other backends have
-    no such pass and ignore it."""
-    if environ.get(ENV_LOOP_KERNELS, "on").strip().lower() not in ("", "on"):
+    few times, unbatched (BENCHMARKS.md, session 26). Only under the default
+    `ROTORJAX_CPU_LOOP_KERNELS=on`: `all`, `off` or a byte threshold holds for every
+    program. Other backends have no such pass and ignore it."""
+    if _loop_kernel_setting(environ) not in ("", "on"):
         return {}
     disabled = re.findall(r"--xla_disable_hlo_passes=(\S+)", environ.get("XLA_FLAGS", ""))
     passes = [name for names in disabled for name in names.split(",") if name]
     return {"xla_disable_hlo_passes": ",".join(dict.fromkeys([*passes, LOOP_KERNEL_PASS]))}
+
+
+def _loop_kernel_setting(environ) -> str:
+    return environ.get(ENV_LOOP_KERNELS, "on").strip().lower()
 
 
 def fast_compile_options(environ=os.environ, plugins: bool | None = None) -> tuple[str, ...]:

@@ -137,7 +137,7 @@ class _DiskCachedJit:
         folder = _FOLDER.get()
         leaves, treedef = jax.tree_util.tree_flatten((args, kwargs))
         if _inside_a_trace(leaves):
-            staged = _staged_into_another_program()
+            staged = self._options and _staged_into_another_program()
             return (self._nested if staged else self._jitted)(*args, **kwargs)
         if folder is None or any(jax.config.values.get(flag) for flag in _AS_USUAL_CONFIG):
             return self._jitted(*args, **kwargs)
