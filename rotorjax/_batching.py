@@ -82,6 +82,12 @@ def _one_device_call(point, shared, batched):
     return jax.vmap(point, in_axes=(None, 0))(shared, batched)
 
 
+@disk_cached_jit(loop_kernels=False)
+def _one_device_newton_call(point, shared, batched):
+    """`_one_device_call` whose loops stay XLA's CPU thunks (`disk_cached_jit`)."""
+    return jax.vmap(point, in_axes=(None, 0))(shared, batched)
+
+
 def map_in_chunks(
     point,
     shared,
@@ -91,6 +97,7 @@ def map_in_chunks(
     progress=None,
     shard: bool = True,
     lockstep: bool = False,
+    loop_kernels: bool = True,
 ):
     """`vmap(point, in_axes=(None, 0))(shared, batched)`, run in chunks over every local device.
 
@@ -112,9 +119,15 @@ def map_in_chunks(
       chunks are then those of one device, `chunk_layout(n, 1, chunk_size)`, whatever the
       number of devices, each call running one on every device (a last call short of
       chunks runs copies of the last point on the rest).
+    - `loop_kernels`: False for Newton's programs (shooting, sensitivities; `shard=False`
+      only): their loops then stay XLA's CPU thunks, which compile in less time
+      (`disk_cached_jit`).
 
     **Returns:** the outputs as NumPy arrays with the leading batch axis n.
     """
+    if shard and not loop_kernels:
+        raise ValueError("loop_kernels=False is not allowed with shard=True: Newton's programs "
+                         "run on one device")  # fmt: skip
     leaves = jax.tree_util.tree_leaves(batched)
     total = int(leaves[0].shape[0])
     mesh = local_mesh() if shard else Mesh(np.array(jax.local_devices()[:1]), ("batch",))
@@ -136,7 +149,8 @@ def map_in_chunks(
         if shard:
             out = _sharded_call(point, mesh, shared, inputs)
         else:
-            out = _one_device_call(point, shared, inputs)
+            call = _one_device_call if loop_kernels else _one_device_newton_call
+            out = call(point, shared, inputs)
         results.append(jax.tree_util.tree_map(np.asarray, out))
         done = min(total, done + per_call)
         if progress is not None:

@@ -54,8 +54,8 @@ def sensitivity_map(
     - `response`, `wrt`, `n_transient`, `n_record`, `steps_per_rev`, `epsilon`, `width`,
       `rtol`, `atol`, `max_steps`: as `sensitivity`.
     - `period`: the orbit's revolutions, the same at every point.
-    - `chunk_size`: the most points per device and call (default 64), over every local
-      device.
+    - `chunk_size`: the most points per device and call: of the simulations, sharded over
+      every local device (default 256), and of the shooting, on one (default 64).
 
     **Returns:** an `xarray.Dataset` with one dimension per axis: `value`, `d_<name>` and
     `dlog_<name>` for each name in `wrt`, `converged`, `max_multiplier`, `stable` and
@@ -86,14 +86,17 @@ def sensitivity_map(
     opts = _Options(wrt, response, period, steps_per_rev, n_transient, n_record, max_steps,
                     rtol, atol, jnp.asarray(epsilon, dtype=float),
                     None if width is None else jnp.asarray(width, dtype=float))  # fmt: skip
-    # One state a point and a traced choice of where to shoot from: one seed and per-point
-    # seeds share one compiled program.
+    # One state a point: one seed and per-point seeds share the compiled programs.
     seeds = np.broadcast_to(np.asarray(y0), (*shape, 8)).reshape(-1, 8)
-    shared, batched = (opts, jnp.asarray(from_seed)), (batched, omegas, seeds)
-    # Shooting (optimistix) does not trace under shard_map: the chunks run on one device.
-    out = map_in_chunks(point_function(_map_point), shared, batched, chunk_size=chunk_size,
-                        shard=False)  # fmt: skip
-    r, gradient, theta, converged, max_multiplier, settled = out
+    # Two programs, as `sensitivity`'s: the simulations sharded over every device, their
+    # loops single kernels; then the shooting, which (optimistix) does not trace under
+    # shard_map, on one device, its loops XLA's thunks, which compile in less time.
+    last, settled = map_in_chunks(point_function(_map_simulation), opts,
+                                  (batched, omegas, seeds), chunk_size=chunk_size)  # fmt: skip
+    starts = seeds if from_seed else last
+    out = map_in_chunks(point_function(_map_shooting), opts, (batched, omegas, starts),
+                        chunk_size=chunk_size, shard=False, loop_kernels=False)  # fmt: skip
+    r, gradient, theta, converged, max_multiplier = out
     grid_shape = lambda x: x.reshape(shape + x.shape[1:])  # noqa: E731
     data = {
         "value": (names, grid_shape(r)),
@@ -126,15 +129,17 @@ def _check_seeds(y0, names, shape, checked):
     return y0
 
 
-def _map_point(shared, batched):
-    """One point of `sensitivity_map`: simulate (for `settled`), then shoot and
-    differentiate, from the simulation's end (one seed for all points) or from the point's
-    own seed (`from_seed`)."""
-    opts, from_seed = shared
+def _map_simulation(opts, batched):
+    """The simulation of one `sensitivity_map` point, for `settled`: (its last stroboscopic
+    point, whether the samples repeat with the period)."""
     p, omega, y0 = batched
     poincare = _stroboscopic_points(p, omega, y0, opts)
-    settled = stroboscopic_period(poincare, max_period=opts.period) == opts.period
-    start = jnp.where(from_seed, y0, poincare[-1])
+    return poincare[-1], stroboscopic_period(poincare, max_period=opts.period) == opts.period
+
+
+def _map_shooting(opts, batched):
+    """The shooting and derivatives of one `sensitivity_map` point from `start` (the
+    simulation's end, or the point's own seed)."""
+    p, omega, start = batched
     r, gradient, theta, _, converged, max_multiplier = _periodic_point(p, omega, start, opts)
-    gradient = jnp.where(converged, gradient, jnp.nan)
-    return r, gradient, theta, converged, max_multiplier, settled
+    return r, jnp.where(converged, gradient, jnp.nan), theta, converged, max_multiplier

@@ -16,7 +16,8 @@ import pytest
 from helpers import CompileLog
 
 import rotorjax as rj
-from rotorjax import _program_cache
+from rotorjax import _batching, _program_cache
+from rotorjax._batching import map_in_chunks, point_function
 from rotorjax._contact import normal_force
 from rotorjax._program_cache import disk_cached_jit, keep_programs, program_key
 
@@ -300,6 +301,23 @@ def test_loop_kernels_false_under_jvp_alone_keeps_its_options(caplog):
     assert np.allclose(value, expected[0], rtol=1e-14) and np.allclose(
         slope, expected[1], rtol=1e-12
     )
+
+
+def _decay_point(rate, y0):
+    return _decay(y0, rate)
+
+
+def test_map_in_chunks_without_loop_kernels_runs_the_points_as_thunks():
+    point = point_function(_decay_point)
+    program = _batching._one_device_newton_call._jitted.lower(point, DECAY_RATE, DECAY_Y0)
+    assert not _one_kernel(program.compile())
+    out = map_in_chunks(point, DECAY_RATE, DECAY_Y0, shard=False, loop_kernels=False)
+    assert np.allclose(out, _decay(DECAY_Y0, DECAY_RATE), rtol=1e-14, atol=0)
+
+
+def test_map_in_chunks_refuses_a_sharded_call_without_loop_kernels():
+    with pytest.raises(ValueError, match="loop_kernels=False is not allowed with shard=True"):
+        map_in_chunks(point_function(_decay_point), DECAY_RATE, DECAY_Y0, loop_kernels=False)
 
 
 @pytest.mark.parametrize("kept_before", [False, True], ids=["compiled", "loaded"])

@@ -5,10 +5,11 @@ rub continued from ω = 500 rad/s, against truths that do not continue: Newton s
 import jax
 import numpy as np
 import pytest
+import xarray as xr
 from helpers import FULL_ANNULAR_RUB, CompileLog
 
 import rotorjax as rj
-from rotorjax import _sensitivity_map
+from rotorjax import _batching, _sensitivity_map
 from rotorjax._continuation import _seeds
 from rotorjax._continuation._arclength import continue_branch
 from rotorjax._continuation._seeds import continuation_seeds
@@ -55,10 +56,28 @@ def seeded_map(seeds, one_seed_map):
     return ds
 
 
-def test_one_seed_and_per_point_seeds_share_one_program(seeded_map):
-    # The choice of start is an argument of the map's program, not a static setting.
-    assert "jit(_one_device_call)" in COMPILED["one_seed_map"]
-    assert "jit(_one_device_call)" not in COMPILED["seeded_map"]
+def test_one_seed_and_per_point_seeds_share_the_programs(seeded_map):
+    # The map's two programs: its simulations (sharded) and its shooting (one device, its
+    # loops XLA's thunks). The choice of start is data, not a static setting.
+    for program in ("jit(_sharded_call)", "jit(_one_device_newton_call)"):
+        assert program in COMPILED["one_seed_map"]
+        assert program not in COMPILED["seeded_map"]
+
+
+def test_the_maps_simulations_shard_and_its_shooting_runs_on_one_device(
+    seeds, seeded_map, monkeypatch
+):
+    calls = []
+
+    def spy(point, shared, batched, **options):
+        calls.append((options.get("shard", True), options.get("loop_kernels", True)))
+        return _batching.map_in_chunks(point, shared, batched, **options)
+
+    monkeypatch.setattr(_sensitivity_map, "map_in_chunks", spy)
+    ds = rj.sensitivity_map(PARAMS, AXES, y0=seeds, **MAP)
+    # (shard, loop kernels): the simulations over every device, the shooting on one.
+    assert calls == [(True, True), (False, False)]
+    xr.testing.assert_identical(ds, seeded_map)
 
 
 def orbit(omega, modulus, y_seed):
