@@ -13,7 +13,13 @@ only), and the results, which the two settings must give to rounding.
 - `continuation`: the period-1 branch over 450–560 rad/s from its own seed;
 - `special` (with `--special`, about a minute a process): the ks_design study's
   Neimark–Sacker point at β = 0.5 solved again, and its forward-mode derivative in ln k_s
-  (`special_point_value` under `jax.jvp`, as the study's slopes).
+  (`special_point_value` under `jax.jvp`, as the study's slopes);
+- `sensitivity_map` (name it in `--workloads`): a 25 × 5 (ω, k_s) map of the full annular
+  rub's `max_normal_force`, from the one ω = 500 rad/s seed, at sensitivity_maps' settings.
+
+With `--before DIR` (a source tree, e.g. a `git worktree` of another commit) the two
+variants are that code and this one, both with the default setting, in place of the two
+settings: each process then runs in its tree, so that it imports that tree's rotorjax.
 """
 
 import argparse
@@ -56,6 +62,19 @@ def call():
     ds = rj.continuation(params, "omega", 450.0, 560.0, omega=500.0, y_seed=seed)
     return np.concatenate([ds.omega.values, [ds.sizes["point"]]])
 """,
+    "sensitivity_map": """
+import time
+import jax, numpy as np
+import rotorjax as rj
+params = rj.RotorParams()
+seed = rj.simulate(params, 500.0, n_transient=600, n_record=2, samples_per_rev=128).poincare[-1]
+axes = {"omega": np.linspace(440.0, 560.0, 25), "k_s": np.geomspace(10e6, 40e6, 5)}
+def call():
+    ds = rj.sensitivity_map(params, axes, response="max_normal_force", y0=seed, n_transient=300,
+                            n_record=16, steps_per_rev=128)
+    return np.concatenate([ds[name].values.ravel().astype(float)
+                           for name in ("value", "d_E_coating", "d_k_s", "converged", "settled")])
+""",
     "special": """
 import sys, time
 import equinox as eqx, jax, jax.numpy as jnp, numpy as np
@@ -91,12 +110,12 @@ print(json.dumps({"xla": xla, "first": first_s, "again": again_s,
 """
 
 
-def run_one(workload: str, setting: str) -> dict:
-    """One fresh process: `workload` under `ROTORJAX_CPU_LOOP_KERNELS=setting`."""
-    env = {**os.environ, "ROTORJAX_CPU_LOOP_KERNELS": setting}
+def run_one(workload: str, setting: str, tree: Path = ROOT) -> dict:
+    """One fresh process in `tree`: `workload` under `ROTORJAX_CPU_LOOP_KERNELS=setting`."""
+    env = {**os.environ, "ROTORJAX_CPU_LOOP_KERNELS": setting, "PYTHONPATH": str(tree)}
     env.pop("JAX_COMPILATION_CACHE_DIR", None)
     code = CHILD_LOG_SETUP + WORKLOADS[workload] + _TIMED
-    done = subprocess.run([sys.executable, "-c", code], env=env, cwd=ROOT,
+    done = subprocess.run([sys.executable, "-c", code], env=env, cwd=tree,
                           capture_output=True, text=True)  # fmt: skip
     if done.returncode != 0:
         raise RuntimeError(f"{workload} ({setting}): {done.stderr[-3000:]}")
@@ -113,14 +132,20 @@ def main(argv=None):
     parser.add_argument("--repeats", type=int, default=2)
     parser.add_argument("--special", action="store_true", help="also the special point")
     parser.add_argument("--workloads", default="shooting,sensitivity,continuation")
+    parser.add_argument("--before", type=Path, default=None, help="a source tree to compare")
     args = parser.parse_args(argv)
     workloads = args.workloads.split(",") + (["special"] if args.special else [])
-    runs = {(w, s): [] for w in workloads for s in SETTINGS}
+    if args.before is None:  # variant: (setting, tree)
+        variants = {setting: (setting, ROOT) for setting in SETTINGS}
+    else:
+        variants = {"before": ("on", args.before.resolve()), "after": ("on", ROOT)}
+    names = tuple(variants)
+    runs = {(w, s): [] for w in workloads for s in names}
     for repeat in range(args.repeats):
-        order = SETTINGS if repeat % 2 == 0 else SETTINGS[::-1]
+        order = names if repeat % 2 == 0 else names[::-1]
         for workload in workloads:
             for setting in order:
-                out = run_one(workload, setting)
+                out = run_one(workload, *variants[setting])
                 runs[workload, setting].append(out)
                 print(
                     f"{workload:>12} {setting:>3}: XLA {out['xla']:6.2f} s, first "
@@ -128,20 +153,21 @@ def main(argv=None):
                     flush=True,
                 )
     print(
-        "\n| workload | loop kernels | XLA (s) | first call (s) | again, compiled (s) "
+        "\n| workload | variant | XLA (s) | first call (s) | again, compiled (s) "
         "| results, largest relative difference |"
     )
     print("|---|---|---|---|---|---|")
+    labels = {"all": "every loop (`all`)", "on": "not Newton's (`on`)"}
     for workload in workloads:
-        reference = runs[workload, "all"][0]["result"]
-        for setting in SETTINGS:
+        reference = runs[workload, names[0]][0]["result"]
+        for setting in names:
             done = runs[workload, setting]
             cells = [", ".join(f"{r[key]:.2f}" for r in done) for key in ("xla", "first")]
             again = statistics.median(r["again"] for r in done)
             difference = max(_largest_relative_difference(reference, r["result"]) for r in done)
-            label = "every loop (`all`)" if setting == "all" else "not Newton's (`on`)"
             print(
-                f"| {workload} | {label} | {cells[0]} | {cells[1]} | {again:.3f} "
+                f"| {workload} | {labels.get(setting, setting)} | {cells[0]} | {cells[1]} "
+                f"| {again:.3f} "
                 f"| {difference:.1e} |"
             )
 
