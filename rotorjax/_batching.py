@@ -112,9 +112,9 @@ def map_in_chunks(
       evenly over the calls (`chunk_layout`).
     - `progress`: a callable given the number of points finished after each call, or None.
     - `shard`: shard over the devices. Programs with optimistix root finds inside do not
-      trace under `jax.shard_map` (JAX 0.10: lineax's closure conversion rejects the
-      per-device arguments), so their callers pass False: the chunks then run one after
-      another on the default device.
+      trace under `jax.shard_map` (lineax 0.1.1 compares a vector's structure with its
+      operator's, shardings included, which differ there: lineax issue #185), so their
+      callers pass False: the chunks then run one after another on the default device.
     - `lockstep`: the lanes of a chunk may change each other's last bits (the event path): the
       chunks are then those of one device, `chunk_layout(n, 1, chunk_size)`, whatever the
       number of devices, each call running one on every device (a last call short of
