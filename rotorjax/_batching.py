@@ -66,26 +66,28 @@ def local_mesh() -> Mesh:
     return Mesh(np.array(jax.local_devices()), ("batch",))
 
 
+def _every_point(point, shared, batched):
+    return jax.vmap(point, in_axes=(None, 0))(shared, batched)
+
+
 @disk_cached_jit
 def _sharded_call(point, mesh, shared, batched):
-    def per_device(shared, batched):
-        return jax.vmap(point, in_axes=(None, 0))(shared, batched)
-
     # check_vma off: the solvers' loops start from constants not marked per-device.
-    run = jax.shard_map(per_device, mesh=mesh, in_specs=(PartitionSpec(), PartitionSpec("batch")),
+    run = jax.shard_map(partial(_every_point, point), mesh=mesh,
+                        in_specs=(PartitionSpec(), PartitionSpec("batch")),
                         out_specs=PartitionSpec("batch"), check_vma=False)  # fmt: skip
     return run(shared, batched)
 
 
 @disk_cached_jit
 def _one_device_call(point, shared, batched):
-    return jax.vmap(point, in_axes=(None, 0))(shared, batched)
+    return _every_point(point, shared, batched)
 
 
 @disk_cached_jit(loop_kernels=False)
 def _one_device_newton_call(point, shared, batched):
     """`_one_device_call` whose loops stay XLA's CPU thunks (`disk_cached_jit`)."""
-    return jax.vmap(point, in_axes=(None, 0))(shared, batched)
+    return _every_point(point, shared, batched)
 
 
 def map_in_chunks(
