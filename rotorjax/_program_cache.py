@@ -142,7 +142,7 @@ class _DiskCachedJit:
         if folder is None or any(jax.config.values.get(flag) for flag in _AS_USUAL_CONFIG):
             return self._jitted(*args, **kwargs)
         try:
-            key = program_key(self._fn, leaves, treedef)
+            key = program_key(self._fn, leaves, treedef, self._options)
         except _Unnameable:
             return self._jitted(*args, **kwargs)
         path = folder / f"{_function_name(self._fn)}-{key}{SUFFIX}"
@@ -336,11 +336,13 @@ def _program(compiled, skeleton):
 # --- the key ---------------------------------------------------------------------------------
 
 
-def program_key(fn, leaves, treedef) -> str:
-    """The key of `fn` called on the flattened arguments `leaves`, `treedef`: a hex digest.
-    Raises `_Unnameable` if some argument cannot be named safely."""
+def program_key(fn, leaves, treedef, compiler_options=None) -> str:
+    """The key of `fn` called on the flattened arguments `leaves`, `treedef` and compiled
+    with `compiler_options`: a hex digest. Raises `_Unnameable` if some argument cannot be
+    named safely."""
     parts = [
         _FORMAT, _environment(), _name_function(fn), _name_treedef(treedef),
+        sorted((compiler_options or {}).items()),
         [_name_array(leaf) if eqx.is_array(leaf) else _name_value(leaf) for leaf in leaves],
         sorted((k, repr(v)) for k, v in jax.config.values.items() if k not in _IGNORED_CONFIG),
         sorted((k, v) for k, v in os.environ.items() if k.startswith(_ENVIRONMENT_PREFIXES)),

@@ -283,6 +283,18 @@ def test_loop_kernels_false_compiles_the_loop_as_thunks(tmp_path, new_process, m
     assert len(_files(tmp_path)) == 1 and not _one_kernel(kept[0])
 
 
+def test_a_program_kept_with_loop_kernels_is_not_loaded_for_one_without(
+    tmp_path, new_process, monkeypatch
+):
+    monkeypatch.setattr(_program_cache, "_trusted", lambda module: True)  # keep this test's
+    monkeypatch.setenv("ROTORJAX_CPU_LOOP_KERNELS", "all")
+    decay_all = disk_cached_jit(_decay, loop_kernels=False)  # its options read now: none
+    with keep_programs(tmp_path):
+        decay_all(DECAY_Y0, DECAY_RATE)
+        decay_thunks(DECAY_Y0, DECAY_RATE)  # the same function and arguments, other options
+    assert len(_files(tmp_path)) == 2
+
+
 def test_loop_kernels_false_under_jit_is_traced_into_the_enclosing_program():
     # JAX refuses compiler options on a nested jit: the enclosing program decides.
     outer = jax.jit(lambda rate: decay_thunks(DECAY_Y0, rate))
