@@ -18,11 +18,13 @@ import typing as _typing
 
 from ._platform import use_all_cores as _use_all_cores
 from ._platform import use_backend_options as _use_backend_options
+from ._platform import use_lane_independent_scheduler as _use_lane_independent_scheduler
 from ._platform import use_wide_vectors as _use_wide_vectors
 
 _use_all_cores()  # every core a host device, if JAX has not started (see README)
 _use_wide_vectors()  # 512-bit vectors on a CPU with AVX-512, likewise
 _use_backend_options()  # loops as one CPU kernel, LLVM's fast compile (see README)
+_use_lane_independent_scheduler()  # results independent of the chunk's lanes (see README)
 
 import jax as _jax
 

@@ -1,11 +1,13 @@
 """How rotorjax sets JAX up before it starts: every CPU core as a host device, 512-bit
 vectors on a CPU with AVX-512, every loop one CPU kernel, LLVM's instruction schedulers
-skipped, and the command line's persistent compilation cache.
+skipped, XLA's memory-minimizing scheduler, and the command line's persistent compilation
+cache; and the compiler options of Newton's programs (`without_loop_kernels`).
 
 Nothing here changes JAX once its backend has started, and the user's own settings win:
 an `XLA_FLAGS` that already sets `--xla_force_host_platform_device_count`,
-`--xla_cpu_prefer_vector_width` or `--xla_backend_extra_options`, a
-`JAX_COMPILATION_CACHE_DIR`, or the variables below.
+`--xla_cpu_prefer_vector_width`, `--xla_backend_extra_options` or
+`--xla_cpu_enable_concurrency_optimized_scheduler`, a `JAX_COMPILATION_CACHE_DIR`, or the
+variables below.
 """
 
 import os
@@ -165,6 +167,24 @@ def without_loop_kernels(environ=os.environ) -> dict[str, str]:
     disabled = re.findall(r"--xla_disable_hlo_passes=(\S+)", environ.get("XLA_FLAGS", ""))
     passes = [name for names in disabled for name in names.split(",") if name]
     return {"xla_disable_hlo_passes": ",".join(dict.fromkeys([*passes, LOOP_KERNEL_PASS]))}
+
+
+#: XLA's CPU flag for its concurrency-optimized HLO scheduler (on by default).
+SCHEDULER_FLAG = "--xla_cpu_enable_concurrency_optimized_scheduler"
+
+
+def use_lane_independent_scheduler(environ=os.environ) -> bool:
+    """Put XLA's CPU memory-minimizing HLO scheduler in place of its concurrency-optimized
+    one, before JAX's backend starts, unless the user's `XLA_FLAGS` sets it. Under the
+    latter, a loop kernel with a revolution map's stage loop (`rk4_stage_loop`: the
+    Lyapunov tangent) rounded the exponents of a chunk of 8 lanes otherwise than those of
+    one of 16 (by up to 6e-13 1/s), so results would depend on the number of devices
+    (BENCHMARKS.md, session 28). A program's own `compiler_options` do not reach a hoisted
+    loop's kernel, hence the flag. Returns whether it set it."""
+    if SCHEDULER_FLAG in environ.get("XLA_FLAGS", "") or backend_started():
+        return False
+    _add_xla_flag(environ, SCHEDULER_FLAG, "false")
+    return True
 
 
 def _loop_kernel_setting(environ) -> str:

@@ -27,6 +27,7 @@ from rotorjax._platform import (
     loop_kernel_bytes,
     use_all_cores,
     use_backend_options,
+    use_lane_independent_scheduler,
     vector_width,
     without_loop_kernels,
 )
@@ -264,6 +265,20 @@ def test_backend_options_join_the_loop_threshold_and_the_llvm_options(monkeypatc
     assert environ["XLA_FLAGS"] == f"--xla_backend_extra_options={','.join(options)}"
     environ = {"ROTORJAX_CPU_LOOP_KERNELS": "off", "ROTORJAX_CPU_FAST_COMPILE": "off"}
     assert use_backend_options(environ, plugins=False) == [] and "XLA_FLAGS" not in environ
+
+
+def test_the_lane_independent_scheduler_is_set_unless_the_user_sets_it(monkeypatch):
+    # The 1-and-2-device comparison above runs under it (its exponents need it).
+    monkeypatch.setattr("rotorjax._platform.backend_started", lambda: False)
+    environ = {"XLA_FLAGS": "--xla_cpu_prefer_vector_width=256"}
+    assert use_lane_independent_scheduler(environ)
+    flag = "--xla_cpu_enable_concurrency_optimized_scheduler"
+    assert environ["XLA_FLAGS"] == f"--xla_cpu_prefer_vector_width=256 {flag}=false"
+    user = {"XLA_FLAGS": f"{flag}=true"}
+    assert not use_lane_independent_scheduler(user) and user["XLA_FLAGS"] == f"{flag}=true"
+    monkeypatch.setattr("rotorjax._platform.backend_started", lambda: True)
+    started = {}
+    assert not use_lane_independent_scheduler(started) and "XLA_FLAGS" not in started
 
 
 def test_results_do_not_depend_on_fast_compile():

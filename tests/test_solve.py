@@ -289,6 +289,54 @@ def test_smooth_default_epsilon_matches_exact_at_converged_full_rub(full_rub_exa
     np.testing.assert_allclose(smooth.poincare[-1, :4], full_rub_exact.poincare[-1, :4], atol=3e-11)
 
 
+# --- RK4's stages as a loop (the revolution maps) --------------------------------------------
+
+
+def _rk4_step_both_ways(field, y, h, start, half, end):
+    from rotorjax._solver._rk4 import rk4_phased, rk4_stage_loop
+
+    run = lambda rk4: jax.jit(lambda y: rk4(field, y, h, start, half, end))(y)  # noqa: E731
+    return np.array(run(rk4_phased)), np.array(run(rk4_stage_loop))
+
+
+def test_rk4_stage_loop_is_the_rk4_polynomial_on_a_linear_system():
+    # On y' = A y one RK4 step is (I + hA + (hA)²/2 + (hA)³/6 + (hA)⁴/24) y, exactly.
+    rng = np.random.default_rng(7)
+    a, y0, h = rng.normal(size=(8, 8)), rng.normal(size=8), 0.3
+    field = lambda y, _: tuple(a @ jnp.stack(y))  # noqa: E731
+    written_out, loop = _rk4_step_both_ways(field, tuple(y0), h, 0.0, 0.5, 1.0)
+    ha, term, polynomial = h * a, y0, y0.copy()
+    for k in range(1, 5):
+        term = ha @ term / k
+        polynomial += term
+    np.testing.assert_allclose(loop, polynomial, rtol=1e-14, atol=1e-14)
+    np.testing.assert_allclose(written_out, polynomial, rtol=1e-14, atol=1e-14)
+
+
+def test_rk4_stage_loop_reads_the_phases_in_order():
+    # On y' = cos t, RK4 is Simpson's rule over [t0, t0 + h]: the stages' times in order.
+    t0, h = 0.7, 0.4
+    field = lambda y, t: (jnp.cos(t),)  # noqa: E731
+    _, loop = _rk4_step_both_ways(field, (jnp.asarray(1.0),), h, t0, t0 + h / 2, t0 + h)
+    simpson = 1.0 + h / 6 * (np.cos(t0) + 4 * np.cos(t0 + h / 2) + np.cos(t0 + h))
+    assert loop[0] == pytest.approx(simpson, rel=1e-15)
+
+
+def test_the_revolution_map_takes_the_solves_steps_to_rounding():
+    from rotorjax._analysis import smooth_revolution_map
+
+    # One revolution of a partial rub from phase 0, in and out of contact: the map against
+    # the solve, in units of δ0 (and δ0 ω): here 1.1e-15, where 128 steps differ by 1.6e-3.
+    params, omega = PARTIAL_RUB.params, PARTIAL_RUB.omega
+    start = rj.simulate(params, omega, n_transient=200, n_record=1, samples_per_rev=256).y_final
+    sol = rj.simulate(params, omega, y0=start, n_transient=0, n_record=1, samples_per_rev=256)
+    assert 0 < float(sol.contact_fraction) < 1
+    strobe = jax.jit(smooth_revolution_map(params, omega, 256, rj.DEFAULT_EPSILON))
+    scale = np.array([DELTA0] * 4 + [DELTA0 * omega] * 4)
+    mapped = np.asarray(strobe(start))
+    assert np.max(np.abs(mapped - np.asarray(sol.y_final)) / scale) < 1e-12
+
+
 # --- first rub speeds ----------------------------------------------------------------------
 
 

@@ -98,7 +98,8 @@ class LocatedExact(AbstractFixedStep):
 
     contact: ExactContact = ExactContact()
 
-    def stepper(self, coeffs, omega, steps_per_rev, cfg):
+    def stepper(self, coeffs, omega, steps_per_rev, cfg, *, stage_loop=False):
+        # The stages stay written out: the split and the full step share their k1.
         step, dt = located_stepper(coeffs, omega, contact_law(coeffs, self.contact), steps_per_rev)
 
         def located(n, y):

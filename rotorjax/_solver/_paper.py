@@ -48,9 +48,9 @@ class PaperRK4(AbstractFixedStep):
 
     contact: ExactContact = ExactContact()
 
-    def stepper(self, coeffs, omega, steps_per_rev, cfg):
+    def stepper(self, coeffs, omega, steps_per_rev, cfg, *, stage_loop=False):
         law = contact_law(coeffs, self.contact)
-        rk4_step, dt = rk4_stepper(coeffs, omega, law, steps_per_rev)
+        rk4_step, dt = rk4_stepper(coeffs, omega, law, steps_per_rev, stage_loop=stage_loop)
 
         def field(t, y):
             forcing = (jnp.cos(omega * t), jnp.sin(omega * t))

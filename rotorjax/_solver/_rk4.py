@@ -43,6 +43,26 @@ def rk4_phased(field, y, h, start, half, end, k1=None):
     return tuple(yi + h / 6 * (a + 2 * b + 2 * c + d) for yi, a, b, c, d in slopes)
 
 
+def rk4_stage_loop(field, y, h, start, half, end):
+    """`rk4_phased` (no `k1`) with its four stages a loop of one field evaluation: XLA then
+    compiles the field once a step, not four times, and a tangent or Jacobian through the
+    step likewise. The same step to rounding (what shares a kernel decides the FMAs). The
+    revolution maps use it: the README main job's XLA compile 5.2 → 3.0 s (BENCHMARKS.md,
+    session 28); the simulations keep the stages written out, which run faster."""
+    phases = jax.tree_util.tree_map(lambda *p: jnp.stack(p), start, half, half, end)
+    shifts = h * jnp.array([0.0, 0.5, 0.5, 1.0])
+    weights = jnp.array([1.0, 2.0, 2.0, 1.0])
+
+    def stage(i, carry):
+        k_before, total = carry
+        k = field(_axpy(y, shifts[i], k_before), jax.tree_util.tree_map(lambda p: p[i], phases))
+        return k, _axpy(total, weights[i], k)
+
+    zeros = tuple(jnp.zeros_like(yi) for yi in y)
+    _, total = jax.lax.fori_loop(0, 4, stage, (zeros, zeros))
+    return tuple(yi + h / 6 * ki for yi, ki in zip(y, total, strict=True))
+
+
 def rk4_timed(field, t, y, dt):
     """One RK4 step of field(t, y) from t."""
     return rk4_phased(lambda y, tt: field(tt, y), y, dt, t, t + dt / 2, t + dt)
@@ -77,12 +97,14 @@ def rotate(phase, angle):
     return phase[0] * cos_x - phase[1] * sin_x, phase[1] * cos_x + phase[0] * sin_x
 
 
-def rk4_stepper(coeffs, omega, contact, steps_per_rev):
+def rk4_stepper(coeffs, omega, contact, steps_per_rev, *, stage_loop=False):
     """(step, dt): step(n, y) is fixed-step RK4 step n, from t = n dt, dt = T/steps_per_rev.
 
     `y` is the state as a tuple of 8 components (`unstack_state`); `contact` an
-    `AbstractContact` or a `ContactLaw` already built.
+    `AbstractContact` or a `ContactLaw` already built. `stage_loop`: the stages as a loop
+    (`rk4_stage_loop`), else written out (`rk4_phased`).
     """
+    rk4 = rk4_stage_loop if stage_loop else rk4_phased
     table = phase_table(steps_per_rev)
     dt = 2 * jnp.pi / omega / steps_per_rev
     law = contact_law(coeffs, contact)  # its constants are computed here, once
@@ -92,7 +114,7 @@ def rk4_stepper(coeffs, omega, contact, steps_per_rev):
 
     def step(n, y):
         start, half, end = (tabulated_phase(table, 2 * n + i) for i in range(3))
-        return rk4_phased(field, y, dt, start, half, end)
+        return rk4(field, y, dt, start, half, end)
 
     return step, dt
 
@@ -102,18 +124,24 @@ class AbstractFixedStep(AbstractScheme):
 
     Subclasses give `stepper`; the loop over revolutions and samples, and the contact
     statistics, are shared. `revolution_map` gives the stroboscopic map of the same steps
-    (for Lyapunov exponents and shooting).
+    (for Lyapunov exponents and shooting), their RK4 stages as a loop where the scheme
+    allows (`rk4_stage_loop`).
     """
 
     @abc.abstractmethod
-    def stepper(self, coeffs: Coefficients, omega, steps_per_rev: int, cfg: SolverConfig):
+    def stepper(
+        self, coeffs: Coefficients, omega, steps_per_rev: int, cfg: SolverConfig, *,
+        stage_loop: bool = False,
+    ):  # fmt: skip
         """(step, dt): step(n, y) -> (y_new, t_located) for step n of length dt from
         t = n dt, on the state as a tuple of 8 components. `t_located` is the time of the
-        contact change the step located (s; inf where none), or None if it locates none."""
+        contact change the step located (s; inf where none), or None if it locates none.
+        `stage_loop`: RK4's stages as a loop (`rk4_stage_loop`) where the scheme allows."""
 
     def revolution_map(self, coeffs, omega, steps_per_rev, cfg, n_rev=1):
-        """y(0) → y(n_rev T) by these steps from phase 0, on the (8,) state."""
-        step, _ = self.stepper(coeffs, omega, steps_per_rev, cfg)
+        """y(0) → y(n_rev T) by these steps from phase 0, on the (8,) state: the same steps
+        as a solve's to rounding, their stages as a loop (`rk4_stage_loop`)."""
+        step, _ = self.stepper(coeffs, omega, steps_per_rev, cfg, stage_loop=True)
 
         def strobe_map(y):
             body = lambda n, y: step(n, y)[0]  # noqa: E731
@@ -214,6 +242,7 @@ class FixedRK4(AbstractFixedStep):
 
     contact: AbstractContact
 
-    def stepper(self, coeffs, omega, steps_per_rev, cfg):
-        step, dt = rk4_stepper(coeffs, omega, contact_law(coeffs, self.contact), steps_per_rev)
+    def stepper(self, coeffs, omega, steps_per_rev, cfg, *, stage_loop=False):
+        law = contact_law(coeffs, self.contact)
+        step, dt = rk4_stepper(coeffs, omega, law, steps_per_rev, stage_loop=stage_loop)
         return (lambda n, y: (step(n, y), None)), dt
