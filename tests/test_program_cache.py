@@ -16,7 +16,7 @@ import pytest
 from helpers import CompileLog
 
 import rotorjax as rj
-from rotorjax import _batching, _program_cache
+from rotorjax import _batching, _program_cache, _program_key
 from rotorjax._batching import map_in_chunks, point_function
 from rotorjax._contact import normal_force
 from rotorjax._program_cache import disk_cached_jit, keep_programs, program_key
@@ -125,7 +125,7 @@ def _closure(width):
          "a bound method"],
 )  # fmt: skip
 def test_a_static_value_that_cannot_be_named_safely_has_no_key(value):
-    with pytest.raises(_program_cache._Unnameable):
+    with pytest.raises(_program_key._Unnameable):
         program_key(normal_force, *jax.tree_util.tree_flatten(((PENETRATION, value), {})))
 
 
@@ -276,7 +276,7 @@ def _one_kernel(compiled) -> bool:
 def test_loop_kernels_false_compiles_the_loop_as_thunks(tmp_path, new_process, monkeypatch):
     assert _one_kernel(decay_kernel._jitted.lower(DECAY_Y0, DECAY_RATE).compile())
     assert not _one_kernel(decay_thunks._jitted.lower(DECAY_Y0, DECAY_RATE).compile())
-    monkeypatch.setattr(_program_cache, "_trusted", lambda module: True)  # keep this test's
+    monkeypatch.setattr(_program_key, "_trusted", lambda module: True)  # keep this test's
     with keep_programs(tmp_path):
         decay_thunks(DECAY_Y0, DECAY_RATE)
     (kept,) = _program_cache._LOADED.values()  # the program this call compiled and wrote
@@ -286,7 +286,7 @@ def test_loop_kernels_false_compiles_the_loop_as_thunks(tmp_path, new_process, m
 def test_a_program_kept_with_loop_kernels_is_not_loaded_for_one_without(
     tmp_path, new_process, monkeypatch
 ):
-    monkeypatch.setattr(_program_cache, "_trusted", lambda module: True)  # keep this test's
+    monkeypatch.setattr(_program_key, "_trusted", lambda module: True)  # keep this test's
     monkeypatch.setenv("ROTORJAX_CPU_LOOP_KERNELS", "all")
     decay_all = disk_cached_jit(_decay, loop_kernels=False)  # its options read now: none
     with keep_programs(tmp_path):
