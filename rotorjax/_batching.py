@@ -95,6 +95,7 @@ def map_in_chunks(
     shared,
     batched,
     *,
+    then=None,
     chunk_size: int | None = None,
     progress=None,
     shard: bool = True,
@@ -109,6 +110,11 @@ def map_in_chunks(
       part of the compiled program's key), pure and traceable.
     - `shared`: a pytree used by every point (e.g. `RotorParams`), replicated.
     - `batched`: a pytree of arrays with a leading batch axis of size n.
+    - `then`: None, or (`then_point`, `then_shared`): each chunk then runs
+      then_point(then_shared, (one_point, its_output)) as a second program on the same
+      devices and chunks; both return dicts, and the result joins them. Inside
+      `keep_programs` the second program compiles beside the first
+      (`disk_cached_jit.compile_ahead`), and beside its run.
     - `chunk_size`: the most points per device and call (default `DEFAULT_CHUNK`, or
       `DEFAULT_CHUNK_LOCKSTEP` with `lockstep` or without `shard`); the points are spread
       evenly over the calls (`chunk_layout`).
@@ -143,21 +149,48 @@ def map_in_chunks(
     index = np.minimum(np.arange(n_calls * per_call), total - 1)  # pad with the last point
     host = jax.tree_util.tree_map(np.asarray, batched)
     sharding = NamedSharding(mesh, PartitionSpec("batch"))
-    shared = jax.device_put(shared, NamedSharding(mesh, PartitionSpec()))
+    replicated = NamedSharding(mesh, PartitionSpec())
+    stages = [(point, jax.device_put(shared, replicated))]
+    if then is not None:
+        stages.append((then[0], jax.device_put(then[1], replicated)))
+    if shard:
+        call = partial(_sharded_call, mesh=mesh)
+    else:
+        call = _one_device_call if loop_kernels else _one_device_newton_call
     results, done = [], 0
     for k in range(n_calls):
-        rows = index[k * per_call : (k + 1) * per_call]
-        inputs = jax.device_put(jax.tree_util.tree_map(lambda x, r=rows: x[r], host), sharding)
-        if shard:
-            out = _sharded_call(point, mesh, shared, inputs)
-        else:
-            call = _one_device_call if loop_kernels else _one_device_newton_call
-            out = call(point, shared, inputs)
-        results.append(jax.tree_util.tree_map(np.asarray, out))
+        rows = jax.tree_util.tree_map(lambda x, r=index[k * per_call : (k + 1) * per_call]: x[r],
+                                      host)  # fmt: skip
+        if k == 0 and len(stages) > 1:
+            _compile_ahead(call, stages, rows, sharding)
+        out = {}
+        for stage_point, stage_shared in stages:
+            inputs = rows if not out else (rows, out)
+            stage_out = call(stage_point, shared=stage_shared,
+                             batched=jax.device_put(inputs, sharding))  # fmt: skip
+            stage_out = jax.tree_util.tree_map(np.asarray, stage_out)
+            out = stage_out if not out else {**out, **stage_out}
+        results.append(out)
         done = min(total, done + per_call)
         if progress is not None:
             progress(done)
     return jax.tree_util.tree_map(lambda *xs: np.concatenate(xs)[:total], *results)
+
+
+def _compile_ahead(call, stages, rows, sharding):
+    """Inside `keep_programs`, start compiling each stage's program in a thread: the first
+    on a call's points, the next on zeros shaped as the first's output (what a call
+    transfers: NumPy arrays put on `sharding`). Nothing where a program is kept already."""
+    program = call.func if isinstance(call, partial) else call
+    bound = call.keywords if isinstance(call, partial) else {}
+    (first, first_shared), (second, second_shared) = stages
+    output = program.compile_ahead(first, **bound, shared=first_shared,
+                                   batched=jax.device_put(rows, sharding))  # fmt: skip
+    if output is None:
+        return
+    zeros = jax.tree_util.tree_map(lambda s: np.zeros(s.shape, s.dtype), output)
+    program.compile_ahead(second, **bound, shared=second_shared,
+                          batched=jax.device_put((rows, zeros), sharding))  # fmt: skip
 
 
 def runs_in_lockstep(cfg) -> bool:

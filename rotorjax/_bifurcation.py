@@ -11,7 +11,14 @@ import numpy as np
 from jaxtyping import Array, ArrayLike, Float
 
 from ._batching import map_in_chunks, point_function, runs_in_lockstep
-from ._classify import MAX_PERIOD, N_LYAPUNOV, classify, lyapunov_scheme_name, stroboscopic_period
+from ._classify import (
+    MAX_PERIOD,
+    N_LYAPUNOV,
+    classify,
+    lyapunov_scheme_name,
+    motion_from_exponent,
+    stroboscopic_period,
+)
 from ._grid import check_axes
 from ._limits import flag_variables, limit_attrs, violations
 from ._params import RotorParams, with_field
@@ -109,11 +116,16 @@ def _analyse_point(params, omega, y0, s: _Settings):
 
 def _point_function(params, parameter, omega, settings):
     def point(value, y0):
-        if parameter == "omega":
-            return _analyse_point(params, value, y0, settings)
-        return _analyse_point(with_field(params, parameter, value), omega, y0, settings)
+        return _analyse_point(*_model(params, parameter, omega, value), y0, settings)
 
     return point
+
+
+def _model(params, parameter, omega, value):
+    """(params, omega) at `value` of `parameter`."""
+    if parameter == "omega":
+        return params, value
+    return with_field(params, parameter, value), omega
 
 
 def _independent_point(shared, batched, *, parameter):
@@ -121,6 +133,19 @@ def _independent_point(shared, batched, *, parameter):
     params, omega, settings = shared
     value, y0 = batched
     return _point_function(params, parameter, omega, settings)(value, y0)
+
+
+def _exponent_point(shared, batched, *, parameter):
+    """The exponent and motion type of an independent point, a program of their own after
+    its solve: `batched` is ((value, initial state), the solve's outputs)."""
+    params, omega, settings = shared
+    (value, _), out = batched
+    params, omega = _model(params, parameter, omega, value)
+    lam, threshold, motion = motion_from_exponent(
+        params, omega, out["y_final"], out["period"], out["settling_period"], settings.cfg,
+        settings.n_lyapunov, settings.cfg.n_record,
+    )  # fmt: skip
+    return dict(lyapunov=lam, chaos_threshold=threshold, motion=motion)
 
 
 @eqx.filter_jit
@@ -248,11 +273,17 @@ def _run_batches(params, parameter, values, y0s, omega, settings, batch_size, pr
         bar = tqdm(total=values.size, desc="bifurcation", unit="point")
         report = lambda n: bar.update(n - bar.n)  # noqa: E731
     point = point_function(_independent_point, parameter=parameter)
+    then = None
+    if settings.lyapunov:  # the exponents as a second program, compiled beside the first
+        solve_only = dataclasses.replace(settings, lyapunov=False)
+        then = (point_function(_exponent_point, parameter=parameter), (params, omega, settings))
+        settings = solve_only
     try:
         return map_in_chunks(
             point,
             (params, omega, settings),
             (values, y0s),
+            then=then,
             chunk_size=batch_size,
             progress=report,
             lockstep=runs_in_lockstep(settings.cfg),

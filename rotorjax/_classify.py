@@ -240,9 +240,6 @@ def classify(
     fixed-step; `FixedRK4` after an adaptive smooth solve and `LocatedExact` after an
     event-located exact one (`lyapunov_scheme_name` says which).
     """
-    from ._analysis import scheme_lyapunov_exponent
-    from ._solver import fixed_step_scheme
-
     n_samples = sol.poincare.shape[-2]
     rub = rub_form_code(sol.contact_fraction, sol.n_contact_changes)
     if n_samples >= 2:
@@ -251,15 +248,26 @@ def classify(
     else:
         period = settling = jnp.zeros_like(rub)
     if lyapunov:
-        lam = scheme_lyapunov_exponent(
-            fixed_step_scheme(cfg), params, sol.omega, sol.y_final, cfg, n_rev=n_lyapunov
+        lam, threshold, motion = motion_from_exponent(
+            params, sol.omega, sol.y_final, period, settling, cfg, n_lyapunov, n_samples
         )
-        threshold = chaos_threshold(sol.omega, n_lyapunov)
-        motion = motion_code(jnp.where(period > 0, period, settling), lam, threshold)
-        # No motion type from one stroboscopic sample, or from an exponent that failed.
-        known = jnp.isfinite(lam) & (n_samples >= 2)
-        motion = jnp.where(known, motion, -1)
     else:
         lam = threshold = jnp.full(rub.shape, jnp.nan)
         motion = jnp.full(rub.shape, -1)
     return Classification(rub, period, settling, lam, threshold, motion)
+
+
+def motion_from_exponent(params, omega, y_final, period, settling, cfg, n_lyapunov, n_samples=2):
+    """(lyapunov, chaos_threshold, motion) of `classify`, from the end state `y_final` (8,)
+    of a solve of `cfg` and its `period` and `settling` period (traceable)."""
+    from ._analysis import scheme_lyapunov_exponent
+    from ._solver import fixed_step_scheme
+
+    lam = scheme_lyapunov_exponent(
+        fixed_step_scheme(cfg), params, omega, y_final, cfg, n_rev=n_lyapunov
+    )
+    threshold = chaos_threshold(omega, n_lyapunov)
+    motion = motion_code(jnp.where(period > 0, period, settling), lam, threshold)
+    # No motion type from one stroboscopic sample, or from an exponent that failed.
+    known = jnp.isfinite(lam) & (n_samples >= 2)
+    return lam, threshold, jnp.where(known, motion, -1)

@@ -110,21 +110,16 @@ class _DiskCachedJit(NamedByItsFunction):
         functools.update_wrapper(self, fn)
 
     def __call__(self, *args, **kwargs):
-        folder = _FOLDER.get()
         leaves, treedef = jax.tree_util.tree_flatten((args, kwargs))
         if _inside_a_trace(leaves):
             staged = self._options and _staged_into_another_program()
             return (self._nested if staged else self._jitted)(*args, **kwargs)
-        if folder is None or any(jax.config.values.get(flag) for flag in _AS_USUAL_CONFIG):
+        path = self._path(leaves, treedef)
+        if path is None:
             return self._jitted(*args, **kwargs)
-        try:
-            key = program_key(self._fn, leaves, treedef, self._options)
-        except _Unnameable:
-            return self._jitted(*args, **kwargs)
-        path = folder / f"{_function_name(self._fn)}-{key}{SUFFIX}"
-        program = _LOADED.get(path) or _load(path)
+        program = _LOADED.get(path) or _wait_for(path) or _load(path)
         if program is None:  # none yet, or unreadable
-            program = self._compile_and_write(leaves, treedef, path)
+            program = self._compile_and_write(*self._lower(leaves, treedef), path)
         _remember(path, program)
         if program is _NOT_SERIALIZABLE:  # a host callback, say: traced as usual
             return self._jitted(*args, **kwargs)
@@ -134,7 +129,41 @@ class _DiskCachedJit(NamedByItsFunction):
         out = [next(out_dynamic) if leaf is _DYNAMIC else leaf for leaf in out_static]
         return jax.tree_util.tree_unflatten(out_treedef, out)
 
-    def _compile_and_write(self, leaves, treedef, path):
+    def compile_ahead(self, *args, **kwargs):
+        """Inside `keep_programs`, trace and lower this call now and compile it in a thread:
+        the call itself, later, waits for that compile (so that XLA compiles one program
+        beside another, or beside a run). Returns the output's structure, its arrays as
+        `jax.ShapeDtypeStruct`s, or None where nothing was started: the call is not kept,
+        or its program is kept already (the call loads it)."""
+        leaves, treedef = jax.tree_util.tree_flatten((args, kwargs))
+        path = None if _inside_a_trace(leaves) else self._path(leaves, treedef)
+        if path is None or path in _LOADED or path in _PENDING or path.exists():
+            return None
+        lowered, skeleton = self._lower(leaves, treedef)
+        _start_meanwhile()  # here: a thread does not see this one's context
+        _PENDING[path] = pending = _Pending()
+        work = (self._compile_and_write, lowered, skeleton, path)
+        threading.Thread(target=pending.run, args=work, name="compile_ahead", daemon=True).start()
+        static, structure = jax.tree_util.tree_flatten(skeleton)
+        arrays = iter(lowered.out_info)
+        return jax.tree_util.tree_unflatten(
+            structure, [next(arrays) if leaf is _DYNAMIC else leaf for leaf in static]
+        )
+
+    def _path(self, leaves, treedef) -> Path | None:
+        """The file of this call's program, or None where it is not kept."""
+        folder = _FOLDER.get()
+        if folder is None or any(jax.config.values.get(flag) for flag in _AS_USUAL_CONFIG):
+            return None
+        try:
+            key = program_key(self._fn, leaves, treedef, self._options)
+        except _Unnameable:
+            return None
+        return folder / f"{_function_name(self._fn)}-{key}{SUFFIX}"
+
+    def _lower(self, leaves, treedef):
+        """(lowered, skeleton): the call traced and lowered, and its output's structure with
+        `_DYNAMIC` for each array the program returns."""
         dynamic_index = [i for i, leaf in enumerate(leaves) if eqx.is_array(leaf)]
         outputs = {}
 
@@ -151,10 +180,13 @@ class _DiskCachedJit(NamedByItsFunction):
             return [x for x in out_leaves if eqx.is_array(x)]
 
         flat.__name__ = _function_name(self._fn)  # JAX's log names the function
-        from jax.experimental.serialize_executable import serialize
-
         # Tracing, lowering and compiling raise as `jax.jit` would; only serializing may fail.
         lowered = jax.jit(flat).lower(*[leaves[i] for i in dynamic_index])
+        return lowered, outputs["skeleton"]
+
+    def _compile_and_write(self, lowered, skeleton, path):
+        from jax.experimental.serialize_executable import serialize
+
         _start_meanwhile()
         with _fresh_compile() as fresh:
             compiled = lowered.compile(self._options or None)
@@ -163,11 +195,48 @@ class _DiskCachedJit(NamedByItsFunction):
         if fresh and all(_loadable(target) for target in targets):
             try:
                 devices = [d.id for d in compiled.runtime_executable().local_devices()]
-                blob = pickle.dumps((serialize(compiled), devices, targets, outputs["skeleton"]))
+                blob = pickle.dumps((serialize(compiled), devices, targets, skeleton))
             except Exception:  # not serializable
                 pass
         _write(path, zlib.compress(blob))
-        return _program(compiled, outputs["skeleton"])  # this process uses it either way
+        return _program(compiled, skeleton)  # this process uses it either way
+
+
+#: Programs `compile_ahead` is compiling, by path.
+_PENDING: dict = {}
+
+
+class _Pending:
+    """A compile in another thread: its program, or the exception it raised."""
+
+    def __init__(self):
+        self.done = threading.Event()
+        self.program = self.error = None
+
+    def run(self, compile_and_write, *args):
+        try:
+            self.program = compile_and_write(*args)
+        except BaseException as error:  # raised again where the call waits for it
+            self.error = error
+        finally:
+            self.done.set()
+
+
+def _wait_for(path: Path):
+    """The program `compile_ahead` compiles for `path` once done (None if there is none);
+    its exception, raised here."""
+    pending = _PENDING.get(path)
+    if pending is None:
+        return None
+    pending.done.wait()
+    del _PENDING[path]
+    if pending.error is not None:
+        raise pending.error
+    return pending.program
+
+
+#: How many `_fresh_compile` blocks are open (compiles side by side), under its lock.
+_FRESH = {"depth": 0, "saved": None, "lock": threading.Lock()}
 
 
 @contextlib.contextmanager
@@ -175,23 +244,28 @@ def _fresh_compile():
     """Yields whether the compiles inside it are fresh: JAX's persistent compilation cache
     is set aside, since an executable that JAX loaded from it serializes to one that cannot
     run ("Function ... not found", JAX 0.10). JAX reads `jax_enable_compilation_cache` once
-    per process, so its record of that is set aside instead; where that record is not
-    there, the compile may not be fresh and the program is not kept."""
+    per process, so its record of that is set aside instead, from the first open block to
+    the last one closed; where that record is not there, the compile may not be fresh and
+    the program is not kept."""
     from jax._src import compilation_cache
 
     state = ("_cache_checked", "_cache_used")
     if not all(hasattr(compilation_cache, name) for name in state):
         yield False
         return
-    with compilation_cache._cache_initialized_mutex:
-        saved = [getattr(compilation_cache, name) for name in state]
-        compilation_cache._cache_checked, compilation_cache._cache_used = True, False
+    with _FRESH["lock"], compilation_cache._cache_initialized_mutex:
+        if _FRESH["depth"] == 0:
+            _FRESH["saved"] = [getattr(compilation_cache, name) for name in state]
+            compilation_cache._cache_checked, compilation_cache._cache_used = True, False
+        _FRESH["depth"] += 1
     try:
         yield True
     finally:
-        with compilation_cache._cache_initialized_mutex:
-            for name, value in zip(state, saved, strict=True):
-                setattr(compilation_cache, name, value)
+        with _FRESH["lock"], compilation_cache._cache_initialized_mutex:
+            _FRESH["depth"] -= 1
+            if _FRESH["depth"] == 0:
+                for name, value in zip(state, _FRESH["saved"], strict=True):
+                    setattr(compilation_cache, name, value)
 
 
 #: Custom calls a loaded program may make: the partitioner's markers, and LAPACK's kernels

@@ -361,3 +361,67 @@ def test_meanwhile_does_not_run_its_task_where_no_program_is_kept():
     with keep_programs(None), _program_cache.meanwhile(lambda: runs.append(1)):
         cached_force(PENETRATION, K_H, K_C, epsilon=1e-6)
     assert runs == []
+
+
+def test_compile_ahead_gives_the_outputs_structure_and_the_call_waits_for_its_compile(
+    tmp_path, caplog, new_process
+):
+    expected = eqx.filter_jit(normal_force)(PENETRATION, K_H, K_C, epsilon=1e-6)
+    with keep_programs(tmp_path), CompileLog(caplog) as log:
+        structure = cached_force.compile_ahead(PENETRATION, K_H, K_C, epsilon=1e-6)
+        out = cached_force(PENETRATION, K_H, K_C, epsilon=1e-6)
+    assert isinstance(structure, jax.ShapeDtypeStruct)
+    assert (structure.shape, structure.dtype) == (out.shape, out.dtype)
+    assert log.names == ["jit(normal_force)"]  # once, ahead: the call waited for it
+    assert len(_files(tmp_path)) == 1 and _bits(out) == _bits(expected)
+
+
+def test_compile_ahead_starts_nothing_where_the_call_is_not_compiled_and_kept(
+    tmp_path, new_process
+):
+    assert cached_force.compile_ahead(PENETRATION, K_H, K_C, epsilon=1e-6) is None  # no folder
+    with keep_programs(tmp_path):
+        cached_force(PENETRATION, K_H, K_C, epsilon=1e-6)
+    _program_cache._LOADED.clear()
+    with keep_programs(tmp_path):  # kept already: the call loads it
+        assert cached_force.compile_ahead(PENETRATION, K_H, K_C, epsilon=1e-6) is None
+    assert _program_cache._PENDING == {}
+
+
+def test_fresh_compiles_side_by_side_set_jaxs_cache_aside_until_the_last_ends(monkeypatch):
+    from jax._src import compilation_cache
+
+    monkeypatch.setattr(compilation_cache, "_cache_checked", True)
+    monkeypatch.setattr(compilation_cache, "_cache_used", True)
+    with _program_cache._fresh_compile() as first:
+        with _program_cache._fresh_compile() as second:
+            assert compilation_cache._cache_used is False
+        assert compilation_cache._cache_used is False  # the first still compiles
+    assert first and second and compilation_cache._cache_used is True
+
+
+def _decay_out(rate, y0):
+    return {"y": _decay(y0, rate)}
+
+
+def _decay_drop(rate, batched):
+    y0, out = batched
+    return {"drop": (y0 - out["y"]) / rate}
+
+
+def test_map_in_chunks_then_runs_a_second_program_on_each_points_output(
+    tmp_path, caplog, new_process, monkeypatch
+):
+    monkeypatch.setattr(_program_key, "_trusted", lambda module: True)  # keep this test's
+    first, then = point_function(_decay_out), (point_function(_decay_drop), DECAY_RATE)
+    y = _decay(DECAY_Y0, DECAY_RATE)
+    with keep_programs(tmp_path), CompileLog(caplog) as log:
+        out = map_in_chunks(first, DECAY_RATE, DECAY_Y0, then=then)
+    assert sorted(out) == ["drop", "y"] and log.names == ["jit(_sharded_call)"] * 2
+    np.testing.assert_allclose(out["y"], y, rtol=1e-14, atol=0)
+    np.testing.assert_allclose(out["drop"], (DECAY_Y0 - y) / DECAY_RATE, rtol=1e-12, atol=0)
+    assert len(_files(tmp_path)) == 2
+    _program_cache._LOADED.clear()
+    with keep_programs(tmp_path), CompileLog(caplog) as log:
+        again = map_in_chunks(first, DECAY_RATE, DECAY_Y0, then=then)
+    assert log.names == [] and all(_bits(again[k]) == _bits(out[k]) for k in out)
