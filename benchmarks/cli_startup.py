@@ -9,7 +9,10 @@ two are compared on the same machine under the same load. Wall time and the CPU 
 the process (user + system, all threads) are reported, as medians. With `--phases`, JAX's
 own log (`JAX_LOG_COMPILES=1`) gives each run's tracing, lowering and XLA compile (or cache
 load) times and the number of programs compiled: these are host work, much less sensitive
-to other load on the machine than the wall time.
+to other load on the machine than the wall time. With `--numba`, every round starts with one
+serial numba W9 run (`benchmarks._worker`, one core, as `python -m benchmarks --w9`'s), and
+each cold main job is divided into the numba run just before it: the issue's "2× numba in
+the same run", in the same minute of a noisy machine.
 """
 
 import argparse
@@ -71,8 +74,18 @@ def _run(argv, env, cwd):
     return wall, cpu, phases
 
 
-def measure(trees, commands, repeats, workdir, phases=False):
-    """{tree: {command: {"cold"/"warm": [(wall, cpu, phases), ...]}}}, runs interleaved."""
+def numba_w9() -> float:
+    """One serial numba W9 run (s), in a fresh process on one core."""
+    from ._worker import run_on_devices
+
+    spec = {"workload": "W9", "impl": "numba", "devices": 1, "subset": None, "repeats": 1}
+    return run_on_devices(["benchmarks._worker", json.dumps(spec)], 1, "numba W9",
+                          pin_one_core=True)["run_median_s"]  # fmt: skip
+
+
+def measure(trees, commands, repeats, workdir, phases=False, numba=None):
+    """{tree: {command: {"cold"/"warm": [(wall, cpu, phases), ...]}}}, runs interleaved; with
+    a list `numba`, a numba W9 run (s) is appended to it at the start of every round."""
     results = {tree: {c: {"cold": [], "warm": []} for c in commands} for tree in trees}
     for tree, path in trees.items():  # which code each tree runs
         env = dict(os.environ, **({"PYTHONPATH": str(path)} if path is not None else {}))
@@ -81,6 +94,9 @@ def measure(trees, commands, repeats, workdir, phases=False):
                              capture_output=True, text=True, check=True)  # fmt: skip
         print(f"{tree}: {run.stdout.strip()}", flush=True)
     for k in range(repeats):
+        if numba is not None:
+            numba.append(numba_w9())
+            print(f"   numba W9: {numba[-1]:6.2f} s", flush=True)
         for command in commands:
             for tree, path in trees.items():
                 env = dict(os.environ)
@@ -137,6 +153,18 @@ def phase_table(results) -> str:
     return "\n".join(lines)
 
 
+def numba_table(results, numba) -> str:
+    """Each round's numba W9 run and, per code and command, its cold wall and the ratio."""
+    runs = [(tree, c) for tree, per in results.items() for c in per]
+    head = " | ".join(f"{tree} {c}: cold (s), × numba" for tree, c in runs)
+    lines = [f"| round | numba W9 (s) | {head} |", "|---|---|" + "---|" * len(runs)]
+    for k, seconds in enumerate(numba):
+        walls = [results[tree][c]["cold"][k][0] for tree, c in runs]
+        cells = " | ".join(f"{wall:.2f}, {seconds / wall:.2f}×" for wall in walls)
+        lines.append(f"| {k + 1} | {seconds:.2f} | {cells} |")
+    return "\n".join(lines)
+
+
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeats", type=int, default=3)
@@ -144,14 +172,19 @@ def main(argv=None):
     parser.add_argument("--commands", default="bifurcation,simulate")
     parser.add_argument("--json-out", type=Path, default=None)
     parser.add_argument("--phases", action="store_true", help="also JAX's log of each phase")
+    parser.add_argument("--numba", action="store_true", help="a numba W9 run in every round")
     args = parser.parse_args(argv)
     trees = {"this": None}
     if args.before is not None:
         trees = {"before": args.before.resolve(), "after": None}
     commands = [c for c in args.commands.split(",") if c]
     with tempfile.TemporaryDirectory(prefix="rotorjax-bench-") as workdir:
-        results = measure(trees, commands, args.repeats, workdir, phases=args.phases)
+        numba = [] if args.numba else None
+        results = measure(trees, commands, args.repeats, workdir, phases=args.phases,
+                          numba=numba)  # fmt: skip
     print(table(results))
+    if numba:
+        print(numba_table(results, numba))
     if args.phases:
         print(phase_table(results))
     if args.json_out is not None:
