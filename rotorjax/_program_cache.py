@@ -140,7 +140,6 @@ class _DiskCachedJit(NamedByItsFunction):
         if path is None or path in _LOADED or path in _PENDING or path.exists():
             return None
         lowered, skeleton = self._lower(leaves, treedef)
-        _start_meanwhile()  # here: a thread does not see this one's context
         _PENDING[path] = pending = _Pending()
         work = (self._compile_and_write, lowered, skeleton, path)
         threading.Thread(target=pending.run, args=work, name="compile_ahead", daemon=True).start()
@@ -228,6 +227,8 @@ def _wait_for(path: Path):
     pending = _PENDING.get(path)
     if pending is None:
         return None
+    # Not before: its imports would hold the GIL against the tracing of the next program.
+    _start_meanwhile()
     pending.done.wait()
     del _PENDING[path]
     if pending.error is not None:
