@@ -19,7 +19,9 @@ it: its custom calls are LAPACK's or the partitioner's (a host callback is not).
 `keep_programs`, and inside another trace, it is `eqx.filter_jit`.
 
 `meanwhile(task)` runs a task (the command line's imports for writing its results) in a
-thread once a kept program starts to compile or run, while XLA holds no GIL.
+thread once a kept program starts to compile or run, while XLA holds no GIL. A function's
+`compile_ahead(*args)` traces and lowers a call and compiles it in a thread, so that two
+programs compile side by side (`map_in_chunks(then=...)`); the key is `_program_key`'s.
 """
 
 import contextlib

@@ -47,8 +47,9 @@ def rk4_stage_loop(field, y, h, start, half, end):
     """`rk4_phased` (no `k1`) with its four stages a loop of one field evaluation: XLA then
     compiles the field once a step, not four times, and a tangent or Jacobian through the
     step likewise. The same step to rounding (what shares a kernel decides the FMAs). The
-    revolution maps use it: the README main job's XLA compile 5.2 → 3.0 s (BENCHMARKS.md,
-    session 28); the simulations keep the stages written out, which run faster."""
+    revolution maps use it: the README main job's XLA compile 4.9 → 3.2–3.7 s, one
+    shooting call's 6.1–7.5 → 3.6–4.9 s (BENCHMARKS.md, session 28); the solves keep the
+    stages written out, which run faster."""
     phases = jax.tree_util.tree_map(lambda *p: jnp.stack(p), start, half, half, end)
     shifts = h * jnp.array([0.0, 0.5, 0.5, 1.0])
     weights = jnp.array([1.0, 2.0, 2.0, 1.0])
