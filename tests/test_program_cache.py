@@ -425,3 +425,31 @@ def test_map_in_chunks_then_runs_a_second_program_on_each_points_output(
     with keep_programs(tmp_path), CompileLog(caplog) as log:
         again = map_in_chunks(first, DECAY_RATE, DECAY_Y0, then=then)
     assert log.names == [] and all(_bits(again[k]) == _bits(out[k]) for k in out)
+
+
+def test_a_bifurcation_inside_keep_programs_compiles_its_two_programs_ahead_to_the_same_bits(
+    tmp_path, caplog, new_process, monkeypatch
+):
+    import xarray as xr
+
+    compiled_in, run = [], _program_cache._Pending.run
+
+    def spied(pending, *args):
+        compiled_in.append(threading.current_thread().name)
+        return run(pending, *args)
+
+    monkeypatch.setattr(_program_cache._Pending, "run", spied)
+
+    settings = dict(n_transient=5, n_record=4, samples_per_rev=64, n_lyapunov=3)
+    omegas = np.linspace(150.0, 450.0, 8)
+    expected = rj.bifurcation(rj.RotorParams(), omegas, **settings)  # as jax.jit compiles
+    with keep_programs(tmp_path), CompileLog(caplog) as log:
+        kept = rj.bifurcation(rj.RotorParams(), omegas, **settings)
+    assert log.names.count("jit(_sharded_call)") == 2  # the solves, then the exponents
+    assert compiled_in == ["compile_ahead"] * 2 and len(_files(tmp_path)) == 2
+    xr.testing.assert_identical(kept, expected)
+    _program_cache._LOADED.clear()
+    with keep_programs(tmp_path), CompileLog(caplog) as log:
+        again = rj.bifurcation(rj.RotorParams(), omegas, **settings)
+    assert "jit(_sharded_call)" not in log.names
+    xr.testing.assert_identical(again, expected)
