@@ -150,26 +150,29 @@ def map_in_chunks(
     host = jax.tree_util.tree_map(np.asarray, batched)
     sharding = NamedSharding(mesh, PartitionSpec("batch"))
     replicated = NamedSharding(mesh, PartitionSpec())
-    stages = [(point, jax.device_put(shared, replicated))]
+    shared = jax.device_put(shared, replicated)
     if then is not None:
-        stages.append((then[0], jax.device_put(then[1], replicated)))
+        then_point, then_shared = then[0], jax.device_put(then[1], replicated)
     if shard:
-        call = partial(_sharded_call, mesh=mesh)
+        program, bound = _sharded_call, {"mesh": mesh}
     else:
-        call = _one_device_call if loop_kernels else _one_device_newton_call
+        program, bound = (_one_device_call if loop_kernels else _one_device_newton_call), {}
+
+    def run(stage_point, stage_shared, inputs):
+        out = program(stage_point, **bound, shared=stage_shared, batched=inputs)
+        return jax.tree_util.tree_map(np.asarray, out)
+
     results, done = [], 0
     for k in range(n_calls):
         rows = jax.tree_util.tree_map(lambda x, r=index[k * per_call : (k + 1) * per_call]: x[r],
                                       host)  # fmt: skip
-        if k == 0 and len(stages) > 1:
-            _compile_ahead(call, stages, rows, sharding)
-        out = {}
-        for stage_point, stage_shared in stages:
-            inputs = rows if not out else (rows, out)
-            stage_out = call(stage_point, shared=stage_shared,
-                             batched=jax.device_put(inputs, sharding))  # fmt: skip
-            stage_out = jax.tree_util.tree_map(np.asarray, stage_out)
-            out = stage_out if not out else {**out, **stage_out}
+        inputs = jax.device_put(rows, sharding)
+        if k == 0 and then is not None:
+            _compile_ahead(program, bound, (point, shared, inputs), (then_point, then_shared),
+                           rows, sharding)  # fmt: skip
+        out = run(point, shared, inputs)
+        if then is not None:
+            out = {**out, **run(then_point, then_shared, jax.device_put((rows, out), sharding))}
         results.append(out)
         done = min(total, done + per_call)
         if progress is not None:
@@ -177,19 +180,17 @@ def map_in_chunks(
     return jax.tree_util.tree_map(lambda *xs: np.concatenate(xs)[:total], *results)
 
 
-def _compile_ahead(call, stages, rows, sharding):
-    """Inside `keep_programs`, start compiling each stage's program in a thread: the first
-    on a call's points, the next on zeros shaped as the first's output (what a call
-    transfers: NumPy arrays put on `sharding`). Nothing where a program is kept already."""
-    program = call.func if isinstance(call, partial) else call
-    bound = call.keywords if isinstance(call, partial) else {}
-    (first, first_shared), (second, second_shared) = stages
-    output = program.compile_ahead(first, **bound, shared=first_shared,
-                                   batched=jax.device_put(rows, sharding))  # fmt: skip
+def _compile_ahead(program, bound, first, then, rows, sharding):
+    """Inside `keep_programs`, start compiling both programs in threads: `first`'s
+    (point, shared, inputs) on a call's inputs, `then`'s (point, shared) on `rows` and
+    zeros shaped as the first's output (what a call transfers: NumPy arrays put on
+    `sharding`). Nothing where the first's program is kept already."""
+    point, shared, inputs = first
+    output = program.compile_ahead(point, **bound, shared=shared, batched=inputs)
     if output is None:
         return
     zeros = jax.tree_util.tree_map(lambda s: np.zeros(s.shape, s.dtype), output)
-    program.compile_ahead(second, **bound, shared=second_shared,
+    program.compile_ahead(then[0], **bound, shared=then[1],
                           batched=jax.device_put((rows, zeros), sharding))  # fmt: skip
 
 

@@ -275,9 +275,8 @@ def _run_batches(params, parameter, values, y0s, omega, settings, batch_size, pr
     point = point_function(_independent_point, parameter=parameter)
     then = None
     if settings.lyapunov:  # the exponents as a second program, compiled beside the first
-        solve_only = dataclasses.replace(settings, lyapunov=False)
         then = (point_function(_exponent_point, parameter=parameter), (params, omega, settings))
-        settings = solve_only
+        settings = dataclasses.replace(settings, lyapunov=False)
     try:
         return map_in_chunks(
             point,

@@ -76,10 +76,16 @@ def use_all_cores(environ=os.environ) -> int | None:
     shard over them; a GPU is unaffected. Sets `XLA_FLAGS` before JAX's backend starts,
     unless the user's `XLA_FLAGS` already sets the device count or `ROTORJAX_HOST_DEVICES`
     says otherwise. Returns the count it set, or None."""
-    if _DEVICE_FLAG in environ.get("XLA_FLAGS", "") or backend_started():
+    if not _ours_to_set(environ, _DEVICE_FLAG):
         return None
     count = host_device_count(environ)
     return _add_xla_flag(environ, _DEVICE_FLAG, None if count == 1 else count)
+
+
+def _ours_to_set(environ, flag: str) -> bool:
+    """Whether rotorjax may set `flag`: the user's `XLA_FLAGS` does not, and JAX's backend
+    has not started."""
+    return flag not in environ.get("XLA_FLAGS", "") and not backend_started()
 
 
 def _add_xla_flag(environ, flag: str, value: int | str | None) -> int | str | None:
@@ -121,7 +127,7 @@ def vector_width(environ=os.environ, avx512: bool | None = None) -> int | None:
 def use_wide_vectors(environ=os.environ, avx512: bool | None = None) -> int | None:
     """Ask XLA's CPU compiler for `vector_width` bits, before JAX's backend starts, unless
     the user's `XLA_FLAGS` already sets it. Returns the width it set, or None."""
-    if _VECTOR_FLAG in environ.get("XLA_FLAGS", "") or backend_started():
+    if not _ours_to_set(environ, _VECTOR_FLAG):
         return None
     return _add_xla_flag(environ, _VECTOR_FLAG, vector_width(environ, avx512))
 
@@ -181,7 +187,7 @@ def use_lane_independent_scheduler(environ=os.environ) -> bool:
     one of 16 (by up to 6e-13 1/s), so results would depend on the number of devices
     (BENCHMARKS.md, session 28). A program's own `compiler_options` do not reach a hoisted
     loop's kernel, hence the flag. Returns whether it set it."""
-    if SCHEDULER_FLAG in environ.get("XLA_FLAGS", "") or backend_started():
+    if not _ours_to_set(environ, SCHEDULER_FLAG):
         return False
     _add_xla_flag(environ, SCHEDULER_FLAG, "false")
     return True
@@ -215,7 +221,7 @@ def use_backend_options(environ=os.environ, plugins: bool | None = None) -> list
     user's `XLA_FLAGS` already sets `--xla_backend_extra_options`. Returns the options set
     (a byte threshold as `xla_cpu_small_while_loop_byte_threshold=N`). Other backends
     ignore the loop option."""
-    if _EXTRA_OPTIONS_FLAG in environ.get("XLA_FLAGS", "") or backend_started():
+    if not _ours_to_set(environ, _EXTRA_OPTIONS_FLAG):
         return []
     threshold = loop_kernel_bytes(environ)
     options = [] if threshold is None else [f"{LOOP_KERNEL_OPTION}={threshold}"]
