@@ -212,6 +212,36 @@ def bifurcation(
     (1/s), `chaos_threshold` and `motion`. Its attributes record the solver settings, the
     limits (`limit_*`) and the scheme of the exponent (`lyapunov_scheme`).
     """
+    return bifurcation_arrays(
+        params, values, parameter=parameter, omega=omega, state=state, ics=ics,
+        continuation=continuation, converge=converge, max_transient=max_transient,
+        chunk=chunk, lyapunov=lyapunov, n_lyapunov=n_lyapunov, batch_size=batch_size,
+        progress=progress, **solver,
+    ).dataset()  # fmt: skip
+
+
+def bifurcation_arrays(
+    params: RotorParams,
+    values: Float[ArrayLike, " n"],
+    *,
+    parameter: str = "omega",
+    omega: float | None = None,
+    state: str = "y1",
+    ics: int | Float[ArrayLike, "n_ics 8"] = 1,
+    continuation: str | None = None,
+    converge: bool = False,
+    max_transient: int = 3000,
+    chunk: int = 100,
+    lyapunov: bool = True,
+    n_lyapunov: int = N_LYAPUNOV,
+    batch_size: int | None = None,
+    progress=False,
+    **solver,
+) -> "BifurcationArrays":
+    """`bifurcation`'s results before they are labelled: the same arguments, NumPy arrays
+    and the dataset's metadata, without importing xarray (`BifurcationArrays.dataset()`
+    labels them). For callers that label and write them elsewhere: the command line's
+    writer process."""
     if state not in STATE_NAMES:
         raise ValueError(
             f"state = {state!r} is not allowed: must be one of {', '.join(STATE_NAMES)}"
@@ -258,9 +288,13 @@ def bifurcation(
     out["violations"] = violations(out["max_deflection"], out["max_penetration"],
                                    out["contact_fraction"], params,
                                    at={parameter: values_np[:, None]})  # fmt: skip
-    ds = _dataset(out, parameter, values_np, n_ics, state, continuation, settings)
-    ds.attrs.update(limit_attrs(params))
-    return ds
+    attributes = {"continuation": continuation or "none", "converge": int(settings.converge),
+                  **solver_attrs(cfg)}  # fmt: skip
+    if settings.lyapunov:
+        attributes.update(lyapunov_scheme=lyapunov_scheme_name(cfg),
+                          n_lyapunov=settings.n_lyapunov)  # fmt: skip
+    attributes.update(limit_attrs(params))
+    return BifurcationArrays(out, parameter, values_np, n_ics, state, attributes)
 
 
 def _run_batches(params, parameter, values, y0s, omega, settings, batch_size, progress):
@@ -292,35 +326,43 @@ def _run_batches(params, parameter, values, y0s, omega, settings, batch_size, pr
             bar.close()
 
 
-def _dataset(out, parameter, values, n_ics, state, continuation, settings) -> "xr.Dataset":
-    dims = (parameter, "ic")
-    trailing = {"poincare": ("revolution", "state"), "y_final": ("state",)}
-    data = {
-        "strobe": ((*dims, "revolution"), out["poincare"][..., STATE_NAMES.index(state)],
-                   {**attrs("strobe"), "state": state,
-                    "units": "m/s" if state.startswith("d") else "m"}),
-    }  # fmt: skip
-    for name, value in out.items():
-        if name != "violations":
-            data[name] = ((*dims, *trailing.get(name, ())), value, attrs(name))
-    data.update(flag_variables(dims, out["violations"]))
-    coords = {
-        parameter: (parameter, values, {"units": AXIS_UNITS.get(parameter, "")}),
-        "ic": np.arange(n_ics),
-        "state": list(STATE_NAMES),
-    }
-    cfg = settings.cfg
-    attributes = {
-        "continuation": continuation or "none",
-        "converge": int(settings.converge),
-        **solver_attrs(cfg),
-    }
-    if settings.lyapunov:
-        attributes.update(lyapunov_scheme=lyapunov_scheme_name(cfg),
-                          n_lyapunov=settings.n_lyapunov)  # fmt: skip
-    import xarray as xr  # here, not at import: a solve need not wait for it
+@dataclasses.dataclass(frozen=True)
+class BifurcationArrays:
+    """`bifurcation`'s results as NumPy arrays, before they are labelled: `out` maps each
+    variable's name to its values, shape (n, n_ics, ...); `values` are the swept values of
+    `parameter`; `attributes` the dataset's own (solver settings, limits). Plain host data,
+    so that another process can label and write them (`dataset` imports xarray)."""
 
-    return xr.Dataset(data, coords=coords, attrs=attributes)
+    out: dict[str, np.ndarray]
+    parameter: str
+    values: np.ndarray
+    n_ics: int
+    state: str
+    attributes: dict
+
+    def dataset(self) -> "xr.Dataset":
+        """The labelled `xarray.Dataset` that `bifurcation` returns."""
+        out, dims = self.out, (self.parameter, "ic")
+        trailing = {"poincare": ("revolution", "state"), "y_final": ("state",)}
+        strobe = out["poincare"][..., STATE_NAMES.index(self.state)]
+        data = {
+            "strobe": ((*dims, "revolution"), strobe,
+                       {**attrs("strobe"), "state": self.state,
+                        "units": "m/s" if self.state.startswith("d") else "m"}),
+        }  # fmt: skip
+        for name, value in out.items():
+            if name != "violations":
+                data[name] = ((*dims, *trailing.get(name, ())), value, attrs(name))
+        data.update(flag_variables(dims, out["violations"]))
+        coords = {
+            self.parameter: (self.parameter, self.values,
+                             {"units": AXIS_UNITS.get(self.parameter, "")}),
+            "ic": np.arange(self.n_ics),
+            "state": list(STATE_NAMES),
+        }  # fmt: skip
+        import xarray as xr  # here, not at import: a solve need not wait for it
+
+        return xr.Dataset(data, coords=coords, attrs=dict(self.attributes))
 
 
 def solver_attrs(cfg: SolverConfig) -> dict:

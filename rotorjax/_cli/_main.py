@@ -6,6 +6,7 @@ import json
 import logging
 import os
 import sys
+import typing
 
 import numpy as np
 
@@ -109,31 +110,50 @@ def _import_writers():
 def _cmd_bifurcation(args):
     from pathlib import Path
 
-    from .._bifurcation import bifurcation, class_counts
-    from .._program_cache import meanwhile
+    from .._bifurcation import bifurcation_arrays
+    from ._writer import writer_process
 
-    params = params_from(args)
     out = Path(args.out)
     check_writable(out)
-    omegas = np.linspace(args.omega_min, args.omega_max, args.n)
-    with meanwhile(_import_writers):  # while XLA compiles or runs
-        ds = bifurcation(
+    # Forked before the backend starts: the child imports the writers meanwhile.
+    with writer_process(_import_writers, _write_bifurcation) as write:
+        params = params_from(args)
+        omegas = np.linspace(args.omega_min, args.omega_max, args.n)
+        arrays = bifurcation_arrays(
             params, omegas, ics=args.ics, continuation=args.continuation,
             lyapunov=not args.no_lyapunov, n_lyapunov=args.n_lyapunov,
             batch_size=args.batch_size, progress=not args.json, **solver_kwargs(args),
         )  # fmt: skip
-    _import_writers()  # done by then, or waited for (the import lock); here without a cache
+        summary = write(_BifurcationFiles(arrays, out, args.beta, " ".join(sys.argv)))
+    emit(summary, args.json)
+
+
+class _BifurcationFiles(typing.NamedTuple):
+    """What `rotorjax bifurcation` writes: its arrays, folder, β and command line."""
+
+    arrays: object  # BifurcationArrays
+    out: object  # pathlib.Path
+    beta: float
+    command: str
+
+
+def _write_bifurcation(files: _BifurcationFiles) -> dict:
+    """Label and write a bifurcation's dataset (.nc) and figure (.png); returns the
+    command's summary."""
+    from .._bifurcation import class_counts
     from .._plots import plot_bifurcation
 
-    stem = f"bifurcation_beta{args.beta:g}"
-    ds.attrs.update(beta=args.beta, command=" ".join(sys.argv))
-    ds.to_netcdf(out / f"{stem}.nc", engine="h5netcdf")
+    _import_writers()  # done by then (in the writer process, or beside XLA), or waited for
+    ds = files.arrays.dataset()
+    stem = f"bifurcation_beta{files.beta:g}"
+    ds.attrs.update(beta=files.beta, command=files.command)
+    ds.to_netcdf(files.out / f"{stem}.nc", engine="h5netcdf")
     color = "motion" if "motion" in ds else "rub_form"
     fig, _ = plot_bifurcation(ds, color_by=color)
-    fig.savefig(out / f"{stem}.png", dpi=150)
+    fig.savefig(files.out / f"{stem}.png", dpi=150)
     summary = {
-        "dataset": str(out / f"{stem}.nc"),
-        "figure": str(out / f"{stem}.png"),
+        "dataset": str(files.out / f"{stem}.nc"),
+        "figure": str(files.out / f"{stem}.png"),
         "n_points": int(ds.sizes["omega"] * ds.sizes["ic"]),
         "failed": int((ds.status != 0).sum()),
         **flag_summary(ds.violations.values),
@@ -141,7 +161,7 @@ def _cmd_bifurcation(args):
     }
     if "motion" in ds:
         summary["motion_counts"] = class_counts(ds, "motion")
-    emit(summary, args.json)
+    return summary
 
 
 def _cmd_first_rub(args):

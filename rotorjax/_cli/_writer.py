@@ -1,0 +1,139 @@
+"""The command line's files written by a process of their own.
+
+Importing xarray, h5netcdf and matplotlib takes about 0.7 s of one core, and writing a
+dataset needs them only at the end. Forked before JAX's runtime starts, a child process
+imports them on the second core while this one still imports, traces and compiles on the
+first (a cold README main job is then 0.4–1.2 s shorter, BENCHMARKS.md, session 29); it is
+then sent what to write. Where a fork is not safe or not possible (JAX's backend has
+started, other Python threads run, not Linux, or `ROTORJAX_WRITER_PROCESS=off`), the same
+work runs in this process, its imports beside XLA (`meanwhile`).
+"""
+
+import contextlib
+import os
+import pickle
+import sys
+import threading
+import warnings
+
+#: Set to "off" to write in the command's own process.
+WRITER_PROCESS_VARIABLE = "ROTORJAX_WRITER_PROCESS"
+
+
+def can_fork(environ=os.environ) -> bool:
+    """Whether a writer process may be forked now: on Linux, with no other Python thread
+    and JAX's backend not started (its threads would not survive a fork), unless
+    `ROTORJAX_WRITER_PROCESS=off`."""
+    from .._platform import backend_started
+
+    setting = environ.get(WRITER_PROCESS_VARIABLE, "on").strip().lower()
+    if setting not in ("on", "off"):
+        raise ValueError(
+            f"{WRITER_PROCESS_VARIABLE} = {setting!r} is not allowed: must be 'on' or 'off'"
+        )
+    return (
+        setting == "on"
+        and sys.platform.startswith("linux")
+        and threading.active_count() == 1
+        and not backend_started()
+    )
+
+
+@contextlib.contextmanager
+def writer_process(prepare, write, *, fork: bool | None = None):
+    """Within the block, `submit(job)` returns `write(job)`, run in a child process forked
+    on entering it (where `fork`, default `can_fork()`), which has run `prepare()` (its
+    imports) meanwhile; else in this process, `prepare()` beside XLA (`meanwhile`). The
+    child's exception is raised by `submit`. Leaving the block without a `submit` ends
+    the child. `job` and the result are pickled."""
+    from .._program_cache import meanwhile
+
+    if not (can_fork() if fork is None else fork):
+        with meanwhile(prepare):
+            yield write
+        return
+    child = _Child(prepare, write)
+    try:
+        yield child.submit
+    finally:
+        child.close()
+
+
+class _Child:
+    """A forked child that runs `prepare()`, then `write(job)` on the job it is sent."""
+
+    def __init__(self, prepare, write):
+        job_read, self._job_write = os.pipe()
+        self._reply_read, reply_write = os.pipe()
+        sys.stdout.flush()  # nothing buffered twice
+        sys.stderr.flush()
+        with warnings.catch_warnings():
+            # Python 3.12+ warns of any other OS thread: here only NumPy's BLAS pool, which
+            # shuts down and restarts around a fork (its atfork handlers).
+            warnings.filterwarnings("ignore", "This process .* is multi-threaded",
+                                    DeprecationWarning)  # fmt: skip
+            self._pid = os.fork()
+        if self._pid == 0:  # the child never returns from here
+            os.close(self._job_write)
+            os.close(self._reply_read)
+            _serve(prepare, write, job_read, reply_write)
+        os.close(job_read)
+        os.close(reply_write)
+
+    def submit(self, job):
+        """`write(job)`, from the child."""
+        with os.fdopen(self._job_write, "wb") as stream:
+            self._job_write = None
+            pickle.dump(job, stream, protocol=pickle.HIGHEST_PROTOCOL)
+        with os.fdopen(self._reply_read, "rb") as stream:
+            self._reply_read = None
+            reply = stream.read()
+        status = self._wait()
+        if not reply:
+            raise RuntimeError(f"the writer process ended without writing (status {status})")
+        done, value = pickle.loads(reply)
+        if not done:
+            raise value
+        return value
+
+    def close(self):
+        """End the child (unless `submit` did) and wait for it."""
+        for fd in (self._job_write, self._reply_read):
+            if fd is not None:
+                os.close(fd)  # the child reads an empty job and ends
+        self._job_write = self._reply_read = None
+        self._wait()
+
+    def _wait(self):
+        if self._pid is None:
+            return None
+        _, status = os.waitpid(self._pid, 0)
+        self._pid = None
+        return os.waitstatus_to_exitcode(status)
+
+
+def _serve(prepare, write, job_read, reply_write):
+    """The child: prepare, read the job, write it, reply; then exit at once (no exit
+    handlers, no flushing of what the parent buffered)."""
+    code = 1
+    try:
+        with contextlib.suppress(Exception):
+            prepare()  # an import that fails here fails again, and raises, in `write`
+        with os.fdopen(job_read, "rb") as stream:
+            job = stream.read()
+        if job:
+            try:
+                reply = (True, write(pickle.loads(job)))
+            except Exception as error:
+                reply = (False, error)
+            try:
+                message = pickle.dumps(reply, protocol=pickle.HIGHEST_PROTOCOL)
+            except Exception:
+                message = pickle.dumps((False, RuntimeError(repr(reply[1]))))
+            with os.fdopen(reply_write, "wb") as stream:
+                stream.write(message)
+        code = 0
+    finally:
+        sys.stdout.flush()
+        sys.stderr.flush()
+        os._exit(code)
