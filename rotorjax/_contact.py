@@ -6,6 +6,7 @@ and the casing (linear, k_c δ_c) act as springs in series with δ_h + δ_c = p.
 """
 
 import abc
+import functools
 from typing import Literal
 
 import equinox as eqx
@@ -148,6 +149,16 @@ class ContactLaw(eqx.Module):
             return self._exact(p)
         return _smoothed_force(self, p)
 
+    def unbranched(self, penetration: ArrayLike) -> Float[Array, "..."]:
+        """`self(penetration)` to rounding (the law of every corner on every lane), without
+        the branch around the corners at p1 and p2: for a force computed once after a solve
+        (`max_normal_force`), where the branch's kernels cost XLA more to compile than they
+        save (BENCHMARKS.md, session 29)."""
+        p = jnp.asarray(penetration)
+        if self.widths is None:
+            return self._exact(p)
+        return _smoothed_force(self, p, branched=False)
+
     def _exact(self, p):
         p1, p2 = self.p1, self.p2
         # Each stage is evaluated on its own domain, so unused branches stay finite under grad.
@@ -213,12 +224,15 @@ class ContactLaw(eqx.Module):
 # Eagerly, a branch is a program of its own, traced and compiled at every call (0.25 s, and
 # 0.7 s for a slope): jitted, it is compiled once for its shapes. Inside a jit it is
 # inlined, and the program is the same.
-@jax.jit
-def _smoothed_force(law, p):
-    """The smoothed law at p (`ContactLaw.__call__`)."""
+@functools.partial(jax.jit, static_argnames="branched")
+def _smoothed_force(law, p, branched=True):
+    """The smoothed law at p (`ContactLaw.__call__`; `ContactLaw.unbranched` without
+    `branched`)."""
     # Smoothed positive part of p: contact begins at p = −ε and the onset is C³. This one
     # divides, so that the force is exactly 0 at p = −ε.
     rho = _smooth_max(p, 0.0, law.widths[0])
+    if not branched:
+        return law._smooth_sum(*law._corners(rho))
     # On CPU, where a branch is cheap, the corners at p1 and p2 only when a lane needs them.
     corners = jax.lax.platform_dependent(
         law, rho, cpu=ContactLaw._corners_where_needed, default=ContactLaw._corners

@@ -26,7 +26,7 @@ def run_simulation(params: RotorParams, omega, y0, cfg: SolverConfig) -> Solutio
     scheme = scheme_for(cfg)
     start, window = scheme.run(coeffs, omega, y0, cfg)
     stats = window.stats
-    normal = scheme.normal_force_law(coeffs)(stats.max_p)
+    normal = scheme.normal_force_law(coeffs).unbranched(stats.max_p)
     # The end state too: a state that turns non-finite stays so, and the samples alone miss
     # what happens after the last of them.
     finite = jnp.all(jnp.isfinite(window.ys)) & jnp.all(jnp.isfinite(window.y_final))

@@ -42,6 +42,7 @@ def _value_and_slopes(force):
 
 branched = _value_and_slopes(lambda law, p: law(p))
 every_lane = _value_and_slopes(_every_lane)
+unbranched = _value_and_slopes(lambda law, p: law.unbranched(p))
 
 
 def _in_regions(law, fractions):
@@ -73,6 +74,14 @@ def test_branched_law_equals_the_law_of_every_corner(fractions, E, eps):
 
 
 @settings(max_examples=40, deadline=None)
+@given(fractions=regions, E=coating_moduli, eps=widths)
+def test_the_law_without_its_branch_is_the_law_of_every_corner(fractions, E, eps):
+    p = jnp.asarray(_in_regions(_law(E, eps), np.asarray(fractions)))
+    for got, want in zip(unbranched(E, eps, p), every_lane(E, eps, p), strict=True):
+        np.testing.assert_array_equal(got, want)  # the same operations, fused alike
+
+
+@settings(max_examples=40, deadline=None)
 @given(fraction=st.floats(0.0, 1.0), region=st.integers(0, 3), E=coating_moduli, eps=widths)
 def test_a_lanes_force_does_not_depend_on_the_lanes_beside_it(fraction, region, E, eps):
     law = _law(E, eps)
@@ -97,6 +106,12 @@ def test_the_corners_are_a_branch_for_the_whole_batch_on_cpu_only():
     law = _law(210e9, 1e-6)
     compiled = jax.jit(jax.vmap(law)).lower(jnp.zeros(BATCH)).compile().as_text()
     assert ("conditional(" in compiled) == (jax.default_backend() == "cpu")
+
+
+def test_the_law_without_its_branch_compiles_no_branch():
+    law = _law(210e9, 1e-6)
+    compiled = jax.jit(jax.vmap(law.unbranched)).lower(jnp.zeros(BATCH)).compile().as_text()
+    assert "conditional(" not in compiled
 
 
 def test_eager_calls_and_slopes_compile_once(caplog):
