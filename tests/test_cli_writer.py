@@ -13,7 +13,7 @@ from rotorjax._cli._writer import WRITER_PROCESS_VARIABLE, can_fork, writer_proc
 
 # Run in a fresh process, where JAX's backend has not started: the writer is forked there.
 _SCRIPT = """
-import json, os, sys
+import json, os, sys, time
 from rotorjax._cli._writer import can_fork, writer_process
 
 prepared = []
@@ -36,12 +36,14 @@ try:
 except ValueError as error:
     report["error"] = str(error)
 
-def note_pid():
+def note_pid_then_wait():
     with open(sys.argv[1], "w") as stream:
         stream.write(str(os.getpid()))
+    time.sleep(600)  # the fixture times out unless the child is ended
 
-with writer_process(note_pid, write):
-    pass  # no job: the child ends, and is waited for
+with writer_process(note_pid_then_wait, write):
+    while not (os.path.exists(sys.argv[1]) and os.path.getsize(sys.argv[1])):
+        time.sleep(0.01)  # until the child is busy preparing
 with open(sys.argv[1]) as stream:
     pid = int(stream.read())
 try:
@@ -57,7 +59,7 @@ print(json.dumps(report))
 def fresh_process(tmp_path_factory):
     pid_file = tmp_path_factory.mktemp("writer") / "pid"
     run = subprocess.run([sys.executable, "-c", _SCRIPT, str(pid_file)], capture_output=True,
-                         text=True, check=True)  # fmt: skip
+                         text=True, check=True, timeout=300)  # fmt: skip
     return json.loads(run.stdout)
 
 
@@ -72,7 +74,7 @@ def test_the_childs_error_is_raised_in_the_parent(fresh_process):
     assert fresh_process["error"] == "the disk is full"
 
 
-def test_a_block_left_without_a_job_ends_its_child(fresh_process):
+def test_a_block_left_without_a_job_ends_its_child_at_once(fresh_process):
     assert fresh_process["left_running"] is False
 
 

@@ -12,6 +12,7 @@ work runs in this process, its imports beside XLA (`meanwhile`).
 import contextlib
 import os
 import pickle
+import signal
 import sys
 import threading
 import warnings
@@ -45,7 +46,7 @@ def writer_process(prepare, write, *, fork: bool | None = None):
     on entering it (where `fork`, default `can_fork()`), which has run `prepare()` (its
     imports) meanwhile; else in this process, `prepare()` beside XLA (`meanwhile`). The
     child's exception is raised by `submit`. Leaving the block without a `submit` ends
-    the child. `job` and the result are pickled."""
+    the child at once. `job` and the result are pickled."""
     from .._program_cache import meanwhile
 
     if not (can_fork() if fork is None else fork):
@@ -97,10 +98,13 @@ class _Child:
         return value
 
     def close(self):
-        """End the child (unless `submit` did) and wait for it."""
+        """End the child at once, unless `submit` has sent it a job, and wait for it: an
+        error before the job (bad input) is not held up by the child's imports."""
+        if self._job_write is not None and self._pid is not None:
+            os.kill(self._pid, signal.SIGTERM)
         for fd in (self._job_write, self._reply_read):
             if fd is not None:
-                os.close(fd)  # the child reads an empty job and ends
+                os.close(fd)
         self._job_write = self._reply_read = None
         self._wait()
 
