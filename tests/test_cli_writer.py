@@ -114,3 +114,15 @@ def test_the_writer_process_writes_the_files_this_process_writes(capsys, tmp_pat
     forked_ds.attrs.pop("command"), here_ds.attrs.pop("command")  # the argv differ
     assert forked_ds.identical(here_ds)  # values (NaN as NaN), names, attributes
     assert (tmp_path / "forked" / "bifurcation_beta0.png").stat().st_size > 0
+
+
+def test_the_unlabelled_bifurcation_takes_the_same_arguments_and_defaults():
+    import inspect
+
+    from rotorjax._bifurcation import bifurcation, bifurcation_arrays
+
+    def parameters(fn):  # jaxtyping's annotations compare by identity: as text
+        return [(p.name, p.kind, p.default, str(p.annotation))
+                for p in inspect.signature(fn).parameters.values()]  # fmt: skip
+
+    assert parameters(bifurcation) == parameters(bifurcation_arrays)
