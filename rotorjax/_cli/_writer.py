@@ -41,19 +41,22 @@ def can_fork(environ=os.environ) -> bool:
 
 
 @contextlib.contextmanager
-def writer_process(prepare, write, *, fork: bool | None = None):
+def writer_process(prepare, write):
     """Within the block, `submit(job)` returns `write(job)`, run in a child process forked
-    on entering it (where `fork`, default `can_fork()`), which has run `prepare()` (its
-    imports) meanwhile; else in this process, `prepare()` beside XLA (`meanwhile`). The
+    on entering it (where `can_fork()`, and the fork succeeds), which has run `prepare()`
+    (its imports) meanwhile; else in this process, `prepare()` beside XLA (`meanwhile`). The
     child's exception is raised by `submit`. Leaving the block without a `submit` ends
     the child at once. `job` and the result are pickled."""
     from .._program_cache import meanwhile
 
-    if not (can_fork() if fork is None else fork):
+    child = None
+    if can_fork():
+        with contextlib.suppress(OSError):  # no process to spare: write here
+            child = _Child(prepare, write)
+    if child is None:
         with meanwhile(prepare):
             yield write
         return
-    child = _Child(prepare, write)
     try:
         yield child.submit
     finally:
@@ -68,12 +71,17 @@ class _Child:
         self._reply_read, reply_write = os.pipe()
         sys.stdout.flush()  # nothing buffered twice
         sys.stderr.flush()
-        with warnings.catch_warnings():
-            # Python 3.12+ warns of any other OS thread: here only NumPy's BLAS pool, which
-            # shuts down and restarts around a fork (its atfork handlers).
-            warnings.filterwarnings("ignore", "This process .* is multi-threaded",
-                                    DeprecationWarning)  # fmt: skip
-            self._pid = os.fork()
+        try:
+            with warnings.catch_warnings():
+                # Python 3.12+ warns of any other OS thread: here only NumPy's BLAS pool,
+                # which shuts down and restarts around a fork (its atfork handlers).
+                warnings.filterwarnings("ignore", "This process .* is multi-threaded",
+                                        DeprecationWarning)  # fmt: skip
+                self._pid = os.fork()
+        except OSError:
+            for fd in (job_read, self._job_write, self._reply_read, reply_write):
+                os.close(fd)
+            raise
         if self._pid == 0:  # the child never returns from here
             os.close(self._job_write)
             os.close(self._reply_read)
