@@ -22,8 +22,7 @@ ENV_VECTOR_WIDTH = "ROTORJAX_CPU_VECTOR_WIDTH"
 #: `on` (default: every loop one CPU kernel, but in the Newton programs of
 #: `without_loop_kernels`), `all` (theirs too), `off` (XLA's own threshold) or a byte threshold.
 ENV_LOOP_KERNELS = "ROTORJAX_CPU_LOOP_KERNELS"
-#: `on` (default: LLVM's instruction schedulers skipped where no JAX plugin is installed, and
-#: rotorjax's programs partitioned by GSPMD on CPU, `fast_partitioner`) or `off`.
+#: `on` (default: LLVM's instruction schedulers skipped where no JAX plugin is installed) or `off`.
 ENV_FAST_COMPILE = "ROTORJAX_CPU_FAST_COMPILE"
 #: The command line's compilation cache folder, or `off`.
 ENV_CACHE_DIR = "ROTORJAX_CACHE_DIR"
@@ -214,32 +213,6 @@ def fast_compile_options(environ=os.environ, plugins: bool | None = None) -> tup
 
         plugins = importlib.util.find_spec("jax_plugins") is not None
     return () if plugins else FAST_COMPILE_OPTIONS
-
-
-def fast_partitioner(environ=os.environ):
-    """A context for lowering and compiling rotorjax's own programs: on CPU, XLA's GSPMD
-    partitioner in place of Shardy, JAX's default. Their sharding is all manual
-    (`jax.shard_map`): neither partitioner has anything to propagate, but Shardy's passes
-    took 0.5–0.7 s of the README main job's single-threaded HLO passes and GSPMD's 0.1 s,
-    with the same results to the bit (BENCHMARKS.md, session 29). This thread's setting
-    only: JAX's configuration is left as it is. A plain context where
-    `ROTORJAX_CPU_FAST_COMPILE=off`, where the user's `JAX_USE_SHARDY_PARTITIONER` is set,
-    off CPU, or where this JAX has no such setting."""
-    import contextlib
-
-    if environ.get(ENV_FAST_COMPILE, "on").strip().lower() in _OFF:
-        return contextlib.nullcontext()
-    if "JAX_USE_SHARDY_PARTITIONER" in environ:
-        return contextlib.nullcontext()
-    import jax
-
-    try:
-        from jax._src import config
-
-        use_shardy = config.use_shardy_partitioner
-    except (ImportError, AttributeError):  # pragma: no cover - a JAX without the setting
-        return contextlib.nullcontext()
-    return use_shardy(False) if jax.default_backend() == "cpu" else contextlib.nullcontext()
 
 
 def use_backend_options(environ=os.environ, plugins: bool | None = None) -> list[str]:

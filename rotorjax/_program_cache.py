@@ -37,7 +37,7 @@ from pathlib import Path
 import equinox as eqx
 import jax
 
-from ._platform import fast_partitioner, without_loop_kernels
+from ._platform import without_loop_kernels
 from ._program_key import NamedByItsFunction, _Unnameable, program_key
 
 _FOLDER: contextvars.ContextVar[Path | None] = contextvars.ContextVar(
@@ -116,10 +116,6 @@ class _DiskCachedJit(NamedByItsFunction):
         if _inside_a_trace(leaves):
             staged = self._options and _staged_into_another_program()
             return (self._nested if staged else self._jitted)(*args, **kwargs)
-        with fast_partitioner():
-            return self._call(leaves, treedef, args, kwargs)
-
-    def _call(self, leaves, treedef, args, kwargs):
         path = self._path(leaves, treedef)
         if path is None:
             return self._jitted(*args, **kwargs)
@@ -141,10 +137,7 @@ class _DiskCachedJit(NamedByItsFunction):
         beside another, or beside a run). Returns the output's structure, its arrays as
         `jax.ShapeDtypeStruct`s, or None where nothing was started: the call is not kept,
         or its program is kept already (the call loads it)."""
-        with fast_partitioner():  # named and lowered as the call will be
-            return self._compile_ahead(*jax.tree_util.tree_flatten((args, kwargs)))
-
-    def _compile_ahead(self, leaves, treedef):
+        leaves, treedef = jax.tree_util.tree_flatten((args, kwargs))
         path = None if _inside_a_trace(leaves) else self._path(leaves, treedef)
         if path is None or path in _LOADED or path in _PENDING or path.exists():
             return None
@@ -196,7 +189,7 @@ class _DiskCachedJit(NamedByItsFunction):
         from jax.experimental.serialize_executable import serialize
 
         _start_meanwhile()
-        with _fresh_compile() as fresh, fast_partitioner():  # as it was lowered
+        with _fresh_compile() as fresh:
             compiled = lowered.compile(self._options or None)
         targets = _custom_call_targets(lowered)
         blob = pickle.dumps(None)  # not kept: later processes trace it as usual

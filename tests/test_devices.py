@@ -23,7 +23,6 @@ from rotorjax._platform import (
     cache_dir,
     cpu_has_avx512,
     fast_compile_options,
-    fast_partitioner,
     host_device_count,
     loop_kernel_bytes,
     use_all_cores,
@@ -288,55 +287,6 @@ def test_results_do_not_depend_on_fast_compile():
     assert FAST_COMPILE_OPTIONS[0] not in slow["flags"]
     assert all(option in fast["flags"] for option in FAST_COMPILE_OPTIONS)
     assert slow["results"] == fast["results"]  # to the last bit
-
-
-#: SCRIPT's `bifurcation`, and whether each sharded program was compiled with Shardy.
-PARTITIONER_SCRIPT = """
-import json
-import numpy as np
-from jax._src import compiler
-import rotorjax as rj
-shardy = []
-get_compile_options = compiler.get_compile_options
-def recording(*args, **kwargs):
-    options = get_compile_options(*args, **kwargs)
-    if options.num_partitions > 1:
-        shardy.append(options.executable_build_options.use_shardy_partitioner)
-    return options
-compiler.get_compile_options = recording
-hexes = lambda a: [float(v).hex() for v in np.asarray(a).ravel()]
-ds = rj.bifurcation(rj.RotorParams(), np.linspace(100, 200, 16), n_transient=10, n_record=4,
-                    samples_per_rev=64, n_lyapunov=5, batch_size=16)
-print(json.dumps({"shardy": shardy,
-                  "bifurcation": hexes(ds.poincare) + hexes(ds.lyapunov) + hexes(ds.motion)}))
-"""
-
-
-@pytest.fixture(scope="module")
-def shardy_kept():
-    return run_on_host_devices(PARTITIONER_SCRIPT, 2, {"JAX_USE_SHARDY_PARTITIONER": "1"})
-
-
-def test_rotorjax_partitions_its_programs_with_gspmd_on_cpu():
-    from jax._src import config
-
-    default = config.use_shardy_partitioner.value
-    with fast_partitioner({}):
-        assert config.use_shardy_partitioner.value is False
-    assert config.use_shardy_partitioner.value == default  # this thread's setting only
-    for environ in ({"ROTORJAX_CPU_FAST_COMPILE": "off"}, {"JAX_USE_SHARDY_PARTITIONER": "1"}):
-        with fast_partitioner(environ):
-            assert config.use_shardy_partitioner.value == default
-
-
-def test_the_main_jobs_programs_compile_without_shardy_unless_the_user_asks():
-    gspmd = run_on_host_devices(PARTITIONER_SCRIPT, 2)
-    assert gspmd["shardy"] == [False, False]  # the solves and the exponents
-
-
-def test_results_do_not_depend_on_the_partitioner(one_and_two, shardy_kept):
-    assert shardy_kept["shardy"] == [True, True]  # the user's JAX_USE_SHARDY_PARTITIONER
-    assert shardy_kept["bifurcation"] == one_and_two[1]["bifurcation"]  # to the last bit
 
 
 def test_cache_folder_follows_flag_then_variables():
