@@ -7,8 +7,8 @@ Each run is a fresh process that calls `rotorjax.bifurcation` on the main job's 
 `--repeats`: the HLO passes' total time (single-threaded), the part of the partitioners
 (`shardy-xla`, `spmd-partitioning`, `sharding-propagation`), the number of LLVM modules
 (one per XLA kernel) and their compile times: all, the two loop kernels, and the rest.
-Variants: rotorjax's default (GSPMD on CPU, `fast_partitioner`) and Shardy kept
-(`JAX_USE_SHARDY_PARTITIONER=1`); with `--before DIR` (a source tree) that code's default
+Variants: JAX's default partitioner (Shardy) and GSPMD (`JAX_USE_SHARDY_PARTITIONER=0`,
+which XLA warns is deprecated); with `--before DIR` (a source tree) that code with Shardy
 too, interleaved, through `PYTHONPATH`.
 """
 
@@ -57,7 +57,7 @@ def main(argv=None):
     parser.add_argument("--repeats", type=int, default=2)
     parser.add_argument("--before", type=Path, default=None, help="a source tree to compare")
     args = parser.parse_args(argv)
-    variants = {"default": ({}, None), "Shardy kept": ({"JAX_USE_SHARDY_PARTITIONER": "1"}, None)}
+    variants = {"Shardy": ({}, None), "GSPMD": ({"JAX_USE_SHARDY_PARTITIONER": "0"}, None)}
     if args.before is not None:
         variants["before"] = ({}, str(args.before.resolve()))
     rows = {name: [] for name in variants}
