@@ -152,8 +152,8 @@ class ContactLaw(eqx.Module):
     def unbranched(self, penetration: ArrayLike) -> Float[Array, "..."]:
         """`self(penetration)` to rounding (the law of every corner on every lane), without
         the branch around the corners at p1 and p2: for a force computed once after a solve
-        (`max_normal_force`), where the branch's kernels cost XLA more to compile than they
-        save (BENCHMARKS.md, session 29)."""
+        (`max_normal_force`), where the branch saves no time and adds a dozen kernels for
+        XLA to compile (BENCHMARKS.md, session 29)."""
         p = jnp.asarray(penetration)
         if self.widths is None:
             return self._exact(p)

@@ -21,6 +21,11 @@ from ._options import (
 )
 from ._structure import add_basins_parser, add_continuation_parser
 
+if typing.TYPE_CHECKING:
+    from pathlib import Path
+
+    from .._bifurcation import BifurcationArrays
+
 
 def _cmd_info(args):
     params = params_from(args)
@@ -131,8 +136,8 @@ def _cmd_bifurcation(args):
 class _BifurcationFiles(typing.NamedTuple):
     """What `rotorjax bifurcation` writes: its arrays, folder, β and command line."""
 
-    arrays: object  # BifurcationArrays
-    out: object  # pathlib.Path
+    arrays: "BifurcationArrays"
+    out: "Path"
     beta: float
     command: str
 

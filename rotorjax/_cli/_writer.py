@@ -3,10 +3,11 @@
 Importing xarray, h5netcdf and matplotlib takes about 0.7 s of one core, and writing a
 dataset needs them only at the end. Forked before JAX's runtime starts, a child process
 imports them on the second core while this one still imports, traces and compiles on the
-first (a cold README main job is then 0.4–1.2 s shorter, BENCHMARKS.md, session 29); it is
-then sent what to write. Where a fork is not safe or not possible (JAX's backend has
-started, other Python threads run, not Linux, or `ROTORJAX_WRITER_PROCESS=off`), the same
-work runs in this process, its imports beside XLA (`meanwhile`).
+first (the cold README main job's median 8.4 against 9.1 s over six interleaved rounds,
+BENCHMARKS.md, session 29); it is then sent what to write. Where a fork is not safe or not
+possible (JAX's backend has started, other Python threads run, not Linux, the fork fails,
+or `ROTORJAX_WRITER_PROCESS=off`), the same work runs in this process, its imports beside
+XLA (`meanwhile`).
 """
 
 import contextlib
