@@ -179,3 +179,17 @@ def test_a_call_builds_the_continuation_options_only_when_it_continues():
 
     assert "--ds-max" in continuation_help("continuation")
     assert "--ds-max" not in continuation_help("info")
+
+
+def test_the_command_sets_the_imports_aside_from_the_garbage_collector():
+    import subprocess
+    import sys
+
+    code = ("import gc\nfrom rotorjax._cli import _main\n"
+            "_main.main = lambda: print(gc.get_threshold()[0], gc.get_freeze_count() > 0) or 0\n"
+            "_main.run()\n")  # fmt: skip
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         check=True).stdout.split()  # fmt: skip
+    from rotorjax._cli._main import GC_ALLOCATIONS
+
+    assert out == [str(GC_ALLOCATIONS), "True"]

@@ -2,6 +2,7 @@
 
 import argparse
 import atexit
+import gc
 import json
 import logging
 import os
@@ -396,13 +397,24 @@ def main(argv=None) -> int:
     return 0
 
 
+#: The process's cyclic garbage collector runs once this many objects are allocated, not
+#: CPython's 700: tracing allocates millions (`run`).
+GC_ALLOCATIONS = 100_000
+
+
 def run() -> None:
     """The console script and `python -m rotorjax`: `main`, then exit at once.
 
-    After the exit handlers, and with the streams and logs flushed, it skips the
-    interpreter's teardown, which takes about 0.5 s once JAX's CPU backend has run
-    (BENCHMARKS.md, session 13). An exception still ends the process as usual.
+    Before it, the objects imported so far are set aside from the cyclic garbage collector
+    (`gc.freeze`) and it runs every `GC_ALLOCATIONS` allocations: tracing JAX's programs
+    otherwise took it through the whole heap hundreds of times, some 0.3 s of the README
+    main job (BENCHMARKS.md, session 29). After it, with the exit handlers run and the
+    streams and logs flushed, it skips the interpreter's teardown, which takes about 0.5 s
+    once JAX's CPU backend has run (session 13). An exception still ends the process as
+    usual.
     """
+    gc.freeze()
+    gc.set_threshold(GC_ALLOCATIONS, *gc.get_threshold()[1:])
     code = main()
     getattr(atexit, "_run_exitfuncs", lambda: None)()
     logging.shutdown()
