@@ -294,7 +294,7 @@ def bifurcation_arrays(
         attributes.update(lyapunov_scheme=lyapunov_scheme_name(cfg),
                           n_lyapunov=settings.n_lyapunov)  # fmt: skip
     attributes.update(limit_attrs(params))
-    return BifurcationArrays(out, parameter, values_np, n_ics, state, attributes)
+    return BifurcationArrays(out, parameter, values_np, state, attributes)
 
 
 def _run_batches(params, parameter, values, y0s, omega, settings, batch_size, progress):
@@ -336,9 +336,13 @@ class BifurcationArrays:
     out: dict[str, np.ndarray]
     parameter: str
     values: np.ndarray
-    n_ics: int
     state: str
     attributes: dict
+
+    @property
+    def n_ics(self) -> int:
+        """The starting states per value: the second axis of every variable."""
+        return self.out["status"].shape[1]
 
     def dataset(self) -> "xr.Dataset":
         """The labelled `xarray.Dataset` that `bifurcation` returns."""
