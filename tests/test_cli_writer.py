@@ -9,12 +9,12 @@ import jax
 import pytest
 
 from rotorjax._cli import main
-from rotorjax._cli._writer import WRITER_PROCESS_VARIABLE, can_fork, writer_process
+from rotorjax._cli._writer import WRITER_PROCESS_VARIABLE, can_fork, side_by_side, writer_process
 
 # Run in a fresh process, where JAX's backend has not started: the writer is forked there.
 _SCRIPT = """
 import json, os, sys, time
-from rotorjax._cli._writer import can_fork, writer_process
+from rotorjax._cli._writer import can_fork, side_by_side, writer_process
 
 prepared = []
 
@@ -40,6 +40,16 @@ def note_pid_then_wait():
     with open(sys.argv[1], "w") as stream:
         stream.write(str(os.getpid()))
     time.sleep(600)  # the fixture times out unless the child is ended
+
+report["side_by_side"] = side_by_side(os.getpid, lambda: ("there", os.getpid()))
+
+def draw_fails():
+    raise OSError("no room for the figure")
+
+try:
+    side_by_side(lambda: None, draw_fails)
+except OSError as error:
+    report["side_error"] = str(error)
 
 with writer_process(note_pid_then_wait, write):
     while not (os.path.exists(sys.argv[1]) and os.path.getsize(sys.argv[1])):
@@ -76,6 +86,20 @@ def test_the_childs_error_is_raised_in_the_parent(fresh_process):
 
 def test_a_block_left_without_a_job_ends_its_child_at_once(fresh_process):
     assert fresh_process["left_running"] is False
+
+
+def test_side_by_side_runs_its_second_task_in_a_process_of_its_own(fresh_process):
+    here, (tag, there) = fresh_process["side_by_side"]
+    assert here == fresh_process["parent"] and tag == "there" and there != here
+
+
+def test_the_second_tasks_error_is_raised_in_the_first_tasks_process(fresh_process):
+    assert fresh_process["side_error"] == "no room for the figure"
+
+
+def test_once_jax_has_started_both_tasks_run_in_this_process():
+    jax.devices()  # the backend is running
+    assert side_by_side(os.getpid, os.getpid) == (os.getpid(), os.getpid())
 
 
 def test_the_variable_turns_the_writer_process_off(fresh_process):

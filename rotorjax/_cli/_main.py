@@ -148,15 +148,20 @@ def _write_bifurcation(files: _BifurcationFiles) -> dict:
     command's summary."""
     from .._bifurcation import class_counts
     from .._plots import plot_bifurcation
+    from ._writer import side_by_side
 
     _import_writers()  # done by then (in the writer process, or beside XLA), or waited for
     ds = files.arrays.dataset()
     stem = f"bifurcation_beta{files.beta:g}"
     ds.attrs.update(beta=files.beta, command=files.command)
-    ds.to_netcdf(files.out / f"{stem}.nc", engine="h5netcdf")
-    color = "motion" if "motion" in ds else "rub_form"
-    fig, _ = plot_bifurcation(ds, color_by=color)
-    fig.savefig(files.out / f"{stem}.png", dpi=150)
+
+    def draw():
+        fig, _ = plot_bifurcation(ds, color_by="motion" if "motion" in ds else "rub_form")
+        fig.savefig(files.out / f"{stem}.png", dpi=150)
+
+    # The figure in a process of its own where one can be forked (in the writer process):
+    # the two take about 0.2 s each (BENCHMARKS.md, session 30).
+    side_by_side(lambda: ds.to_netcdf(files.out / f"{stem}.nc", engine="h5netcdf"), draw)
     summary = {
         "dataset": str(files.out / f"{stem}.nc"),
         "figure": str(files.out / f"{stem}.png"),

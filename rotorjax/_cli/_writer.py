@@ -64,6 +64,25 @@ def writer_process(prepare, write):
         child.close()
 
 
+def side_by_side(here, there):
+    """(here(), there()), `there()` run in a process forked beside this one where
+    `can_fork()` and the fork succeeds (so in the writer process: the figure drawn while
+    the dataset is written, on the core the finished run left idle), else after
+    `here()`. `there()`'s exception is raised here; its value is pickled."""
+    child = None
+    if can_fork():
+        with contextlib.suppress(OSError):
+            child = _Child(lambda: None, lambda _: there())
+    if child is None:
+        return here(), there()
+    try:
+        child.send(None)
+        first = here()
+        return first, child.result()
+    finally:
+        child.close()
+
+
 class _Child:
     """A forked child that runs `prepare()`, then `write(job)` on the job it is sent."""
 
@@ -92,9 +111,17 @@ class _Child:
 
     def submit(self, job):
         """`write(job)`, from the child."""
+        self.send(job)
+        return self.result()
+
+    def send(self, job):
+        """Send the child its job: it starts `write(job)`."""
         with os.fdopen(self._job_write, "wb") as stream:
             self._job_write = None
             pickle.dump(job, stream, protocol=pickle.HIGHEST_PROTOCOL)
+
+    def result(self):
+        """Wait for the child: `write(job)`'s value, or its exception raised here."""
         with os.fdopen(self._reply_read, "rb") as stream:
             self._reply_read = None
             reply = stream.read()
@@ -107,7 +134,7 @@ class _Child:
         return value
 
     def close(self):
-        """End the child at once, unless `submit` has sent it a job, and wait for it: an
+        """End the child at once, unless it was sent a job, and wait for it: an
         error before the job (bad input) is not held up by the child's imports."""
         if self._job_write is not None and self._pid is not None:
             os.kill(self._pid, signal.SIGTERM)
