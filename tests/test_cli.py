@@ -193,3 +193,17 @@ def test_the_command_sets_the_imports_aside_from_the_garbage_collector():
     from rotorjax._cli._main import GC_ALLOCATIONS
 
     assert out == [str(GC_ALLOCATIONS), "True"]
+
+
+def test_simulate_refuses_an_unwritable_plot_folder_before_solving(capsys, tmp_path,
+                                                                  monkeypatch):  # fmt: skip
+    import rotorjax._simulate
+
+    def solve(*args, **kwargs):
+        raise AssertionError("solved before the folder was checked")
+
+    monkeypatch.setattr(rotorjax._simulate, "simulate", solve)
+    blocker = tmp_path / "file"
+    blocker.write_text("")
+    assert main(["simulate", "--omega", "100", "--plot", str(blocker / "sub")]) == 2
+    assert f"--plot {str(blocker / 'sub')!r} is not writable" in capsys.readouterr().err

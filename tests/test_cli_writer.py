@@ -150,3 +150,17 @@ def test_the_unlabelled_bifurcation_takes_the_same_arguments_and_defaults():
                 for p in inspect.signature(fn).parameters.values()]  # fmt: skip
 
     assert parameters(bifurcation) == parameters(bifurcation_arrays)
+
+
+def test_the_writer_process_draws_the_figures_this_process_draws(capsys, tmp_path):
+    argv = ["simulate", "--omega", "100", "--json", "--n-transient", "20", "--n-record", "2",
+            "--samples-per-rev", "64", "--n-lyapunov", "20"]  # fmt: skip
+    forked = subprocess.run([sys.executable, "-m", "rotorjax", "--no-cache", *argv, "--plot",
+                             str(tmp_path / "forked")], capture_output=True, text=True,
+                            check=True)  # fmt: skip
+    assert main([*argv, "--plot", str(tmp_path / "here")]) == 0  # the backend has started
+    assert json.loads(forked.stdout) == json.loads(capsys.readouterr().out)
+    names = ["omega100_orbit.png", "omega100_spectrum.png", "omega100_waveform.png"]
+    assert sorted(p.name for p in (tmp_path / "forked").iterdir()) == names
+    for name in names:  # the same pixels, to the byte
+        assert (tmp_path / "forked" / name).read_bytes() == (tmp_path / "here" / name).read_bytes()

@@ -2,6 +2,7 @@
 
 import argparse
 import atexit
+import contextlib
 import gc
 import json
 import logging
@@ -41,32 +42,42 @@ def _cmd_info(args):
 
 
 def _cmd_simulate(args):
+    import jax
+
     from .._classify import classify, lyapunov_scheme_name
     from .._simulate import check_omega, check_rk4_stability, simulate
     from .._solver import SolverConfig
     from .._variables import class_name, json_key
+    from ._writer import writer_process
 
-    params = params_from(args)
-    settings = solver_kwargs(args)
-    cfg = SolverConfig(**settings).resolved()
-    motion = args.n_record >= 2
-    check_rk4_stability(params, check_omega(args.omega), cfg.rk4_steps_to_check(motion))
-    sol = simulate(params, args.omega, **settings)
-    classes = classify(sol, params, cfg, lyapunov=motion, n_lyapunov=args.n_lyapunov)
-    out = {"omega": args.omega, "beta": args.beta}
-    for name in ("contact_fraction", "max_penetration", "max_normal_force", "max_deflection"):
-        out[json_key(name)] = float(getattr(sol, name))
-    out.update(flag_summary(sol.violations))
-    out["n_contact_changes"] = int(sol.n_contact_changes)
-    out["poincare_y1"] = np.asarray(sol.poincare)[:, 1].tolist()
-    out["status"] = sol.status_name
-    out["rub_form"] = class_name("rub_form", classes.rub_form)
-    out["period"] = int(classes.period)
-    out["motion"] = class_name("motion", classes.motion) if motion else None
-    out["lyapunov"] = float(classes.lyapunov) if motion else None
-    out["lyapunov_scheme"] = lyapunov_scheme_name(cfg) if motion else None
     if args.plot:
-        _simulate_plots(sol, params, args.plot)
+        check_writable(args.plot, "--plot")
+    # The figures drawn by a process of their own, forked before JAX starts (`_writer`).
+    plots = writer_process(_import_plotting, _simulate_plots) if args.plot else None
+    with plots or contextlib.nullcontext() as draw:
+        params = params_from(args)
+        settings = solver_kwargs(args)
+        cfg = SolverConfig(**settings).resolved()
+        motion = args.n_record >= 2
+        check_rk4_stability(params, check_omega(args.omega), cfg.rk4_steps_to_check(motion))
+        sol = simulate(params, args.omega, **settings)
+        classes = classify(sol, params, cfg, lyapunov=motion, n_lyapunov=args.n_lyapunov)
+        out = {"omega": args.omega, "beta": args.beta}
+        for name in ("contact_fraction", "max_penetration", "max_normal_force",
+                     "max_deflection"):  # fmt: skip
+            out[json_key(name)] = float(getattr(sol, name))
+        out.update(flag_summary(sol.violations))
+        out["n_contact_changes"] = int(sol.n_contact_changes)
+        out["poincare_y1"] = np.asarray(sol.poincare)[:, 1].tolist()
+        out["status"] = sol.status_name
+        out["rub_form"] = class_name("rub_form", classes.rub_form)
+        out["period"] = int(classes.period)
+        out["motion"] = class_name("motion", classes.motion) if motion else None
+        out["lyapunov"] = float(classes.lyapunov) if motion else None
+        out["lyapunov_scheme"] = lyapunov_scheme_name(cfg) if motion else None
+        if args.plot:
+            host = lambda tree: jax.tree_util.tree_map(np.asarray, tree)  # noqa: E731
+            draw(_SimulationFigures(host(sol), host(params), args.plot))
     if args.json:
         print(json.dumps(out))
         return
@@ -85,32 +96,53 @@ def _violations_text(names):
     return ", ".join(names) + " (outside the validity envelope: see rotorjax.Limits)"
 
 
-def _simulate_plots(sol, params, out_dir):
+class _SimulationFigures(typing.NamedTuple):
+    """What `rotorjax simulate --plot` draws: the solution and parameters (NumPy leaves)
+    and the folder."""
+
+    sol: typing.Any
+    params: typing.Any
+    out_dir: str
+
+
+def _simulate_plots(figures: _SimulationFigures) -> None:
+    """The orbit, waveform and spectrum figures (.png), the spectrum beside the others
+    where a process can be forked (`side_by_side`)."""
     from pathlib import Path
 
+    from .._plots import plot_orbit, plot_spectrum, plot_waveform
+    from ._writer import side_by_side
+
+    _import_plotting()
+    sol, params, out = figures.sol, figures.params, Path(figures.out_dir)
+    stem = f"omega{float(sol.omega):g}"
+
+    def save(name, fig):
+        fig.savefig(out / f"{stem}_{name}.png", dpi=150)
+
+    def orbit_and_waveform():
+        save("orbit", plot_orbit(sol, params)[0])
+        save("waveform", plot_waveform(sol, params)[0])
+
+    side_by_side(orbit_and_waveform, lambda: save("spectrum", plot_spectrum(sol)[0]))
+
+
+def _import_plotting():
+    """Imports what drawing a figure needs (matplotlib's Agg, pyplot, rotorjax's plots)."""
     import matplotlib
 
     matplotlib.use("Agg")
-    from .._plots import plot_orbit, plot_spectrum, plot_waveform
+    import matplotlib.pyplot
 
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
-    stem = f"omega{float(sol.omega):g}"
-    for name, plot in (("orbit", plot_orbit), ("waveform", plot_waveform)):
-        fig, _ = plot(sol, params)
-        fig.savefig(out / f"{stem}_{name}.png", dpi=150)
-    fig, _ = plot_spectrum(sol)
-    fig.savefig(out / f"{stem}_spectrum.png", dpi=150)
+    from .. import _plots  # noqa: F401
 
 
 def _import_writers():
     """Imports what writing a dataset and a figure needs (xarray, netCDF, matplotlib's Agg)."""
     import h5netcdf  # noqa: F401
-    import matplotlib
     import xarray  # noqa: F401
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot
+    _import_plotting()
 
 
 def _cmd_bifurcation(args):

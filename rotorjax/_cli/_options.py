@@ -87,7 +87,8 @@ def emit(out: dict, as_json: bool, number_format: str = "") -> None:
         print(f"{key:>{width}s}  {value:{number_format}}")
 
 
-def check_writable(path):
+def check_writable(path, flag: str = "--out"):
+    """Refuse a folder that cannot be created or written to, naming its `flag`."""
     from pathlib import Path
 
     path = Path(path)
@@ -97,7 +98,7 @@ def check_writable(path):
         probe.touch()
         probe.unlink()
     except OSError as error:
-        raise ValueError(f"--out {str(path)!r} is not writable: {error.strerror}") from None
+        raise ValueError(f"{flag} {str(path)!r} is not writable: {error.strerror}") from None
 
 
 def finite_or_none(x):
