@@ -31,3 +31,25 @@ def test_cli_refuses_missing_starts_with_status_2(capsys):
     assert "--grid N and/or --random M" in capsys.readouterr().err
     assert main(["basins", "--omega", "500", "--grid", "3", "--radius", "0"]) == 2
     assert "--radius = 0.0 is not allowed" in capsys.readouterr().err
+
+
+def test_the_writer_process_writes_the_files_this_process_writes(capsys, tmp_path):
+    import subprocess
+    import sys
+
+    forked = subprocess.run([sys.executable, "-m", "rotorjax", "--no-cache", *ARGS, "--json",
+                             "--out", str(tmp_path / "forked")], capture_output=True, text=True,
+                            check=True)  # fmt: skip
+    assert main([*ARGS, "--json", "--out", str(tmp_path / "here")]) == 0  # JAX has started
+    there, here = json.loads(forked.stdout), json.loads(capsys.readouterr().out)
+    paths = ("dataset", "figures")
+    assert {k: v for k, v in there.items() if k not in paths} == {
+        k: v for k, v in here.items() if k not in paths
+    }
+    forked_ds = xr.open_dataset(there["dataset"], engine="h5netcdf")
+    here_ds = xr.open_dataset(here["dataset"], engine="h5netcdf")
+    forked_ds.attrs.pop("command"), here_ds.attrs.pop("command")  # the argv differ
+    assert forked_ds.identical(here_ds)
+    for mine, theirs in zip(here["figures"], there["figures"], strict=True):
+        with open(mine, "rb") as a, open(theirs, "rb") as b:
+            assert a.read() == b.read()  # the same pixels, to the byte

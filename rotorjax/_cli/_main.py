@@ -48,12 +48,12 @@ def _cmd_simulate(args):
     from .._simulate import check_omega, check_rk4_stability, simulate
     from .._solver import SolverConfig
     from .._variables import class_name, json_key
-    from ._writer import writer_process
+    from ._writer import import_plotting, writer_process
 
     if args.plot:
         check_writable(args.plot, "--plot")
     # The figures drawn by a process of their own, forked before JAX starts (`_writer`).
-    plots = writer_process(_import_plotting, _simulate_plots) if args.plot else None
+    plots = writer_process(import_plotting, _simulate_plots) if args.plot else None
     with plots or contextlib.nullcontext() as draw:
         params = params_from(args)
         settings = solver_kwargs(args)
@@ -111,9 +111,9 @@ def _simulate_plots(figures: _SimulationFigures) -> None:
     from pathlib import Path
 
     from .._plots import plot_orbit, plot_spectrum, plot_waveform
-    from ._writer import side_by_side
+    from ._writer import import_plotting, side_by_side
 
-    _import_plotting()
+    import_plotting()
     sol, params, out = figures.sol, figures.params, Path(figures.out_dir)
     stem = f"omega{float(sol.omega):g}"
 
@@ -127,34 +127,16 @@ def _simulate_plots(figures: _SimulationFigures) -> None:
     side_by_side(orbit_and_waveform, lambda: save("spectrum", plot_spectrum(sol)[0]))
 
 
-def _import_plotting():
-    """Imports what drawing a figure needs (matplotlib's Agg, pyplot, rotorjax's plots)."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot
-
-    from .. import _plots  # noqa: F401
-
-
-def _import_writers():
-    """Imports what writing a dataset and a figure needs (xarray, netCDF, matplotlib's Agg)."""
-    import h5netcdf  # noqa: F401
-    import xarray  # noqa: F401
-
-    _import_plotting()
-
-
 def _cmd_bifurcation(args):
     from pathlib import Path
 
     from .._bifurcation import bifurcation_arrays
-    from ._writer import writer_process
+    from ._writer import import_writers, writer_process
 
     out = Path(args.out)
     check_writable(out)
     # Forked before the backend starts: the child imports the writers meanwhile.
-    with writer_process(_import_writers, _write_bifurcation) as write:
+    with writer_process(import_writers, _write_bifurcation) as write:
         params = params_from(args)
         omegas = np.linspace(args.omega_min, args.omega_max, args.n)
         arrays = bifurcation_arrays(
@@ -180,9 +162,9 @@ def _write_bifurcation(files: _BifurcationFiles) -> dict:
     command's summary."""
     from .._bifurcation import class_counts
     from .._plots import plot_bifurcation
-    from ._writer import side_by_side
+    from ._writer import import_writers, side_by_side
 
-    _import_writers()  # done by then (in the writer process, or beside XLA), or waited for
+    import_writers()  # done by then (in the writer process, or beside XLA), or waited for
     ds = files.arrays.dataset()
     stem = f"bifurcation_beta{files.beta:g}"
     ds.attrs.update(beta=files.beta, command=files.command)

@@ -1,7 +1,9 @@
 """The subcommands that show the structure behind the brute-force diagrams: `continuation`
 (branches of periodic orbits) and `basins` (which attractor each start reaches)."""
 
+import contextlib
 import sys
+import typing
 
 from .._limits import flag_summary
 from ._options import (
@@ -41,45 +43,59 @@ def add_continuation_parser(sub, options: bool = True):
 
 
 def _cmd_continuation(args):
-    from pathlib import Path
-
     from .._continuation import continuation
+    from ._writer import import_writers, writer_process
 
-    params = params_from(args)
     if args.out is not None:
         check_writable(args.out)
-    ds = continuation(
-        params, args.param, args.start, args.stop, omega=args.omega, period=args.period,
-        contact=args.contact, steps_per_rev=args.steps_per_rev, epsilon=args.epsilon,
-        ds_max=args.ds_max, max_points=args.max_points,
-    )  # fmt: skip
-    summary = {"param": args.param, "n_points": int(ds.sizes["point"]),
-               "reached_stop": bool(ds.attrs["reached_stop"]),
-               **flag_summary(ds.violations.values), "special_points": []}  # fmt: skip
-    for k in range(ds.sizes["special_point"]):
-        multipliers = ds.special_multipliers.values[k]
-        summary["special_points"].append({
-            "type": str(ds.special_type.values[k]), "param": args.param,
-            "value": float(ds.special_value.values[k]),
-            "multipliers": [[float(m.real), float(m.imag)] for m in multipliers],
-            "stable_before": bool(ds.stable_before.values[k]),
-            "stable_after": bool(ds.stable_after.values[k]),
-            "frequency_ratio": finite_or_none(ds.frequency_ratio.values[k]),
-            **flag_summary(ds.special_violations.values[k]),
-        })  # fmt: skip
-    if args.out is not None:
-        import matplotlib
+    # The files written by a process of their own, forked before JAX starts (`_writer`).
+    files = writer_process(import_writers, _write_continuation) if args.out else None
+    with files or contextlib.nullcontext() as write:
+        params = params_from(args)
+        ds = continuation(
+            params, args.param, args.start, args.stop, omega=args.omega, period=args.period,
+            contact=args.contact, steps_per_rev=args.steps_per_rev, epsilon=args.epsilon,
+            ds_max=args.ds_max, max_points=args.max_points,
+        )  # fmt: skip
+        summary = {"param": args.param, "n_points": int(ds.sizes["point"]),
+                   "reached_stop": bool(ds.attrs["reached_stop"]),
+                   **flag_summary(ds.violations.values), "special_points": []}  # fmt: skip
+        for k in range(ds.sizes["special_point"]):
+            multipliers = ds.special_multipliers.values[k]
+            summary["special_points"].append({
+                "type": str(ds.special_type.values[k]), "param": args.param,
+                "value": float(ds.special_value.values[k]),
+                "multipliers": [[float(m.real), float(m.imag)] for m in multipliers],
+                "stable_before": bool(ds.stable_before.values[k]),
+                "stable_after": bool(ds.stable_after.values[k]),
+                "frequency_ratio": finite_or_none(ds.frequency_ratio.values[k]),
+                **flag_summary(ds.special_violations.values[k]),
+            })  # fmt: skip
+        if args.out is not None:
+            ds.attrs.update(beta=args.beta, command=" ".join(sys.argv))
+            stem = f"continuation_{args.param}_beta{args.beta:g}"
+            summary.update(write((ds, args.out, stem)))
+    emit(summary, args.json)
 
-        matplotlib.use("Agg")
-        from .._plots import plot_branch
 
-        out, stem = Path(args.out), f"continuation_{args.param}_beta{args.beta:g}"
-        ds.attrs.update(beta=args.beta, command=" ".join(sys.argv))
-        real_parts(ds).to_netcdf(out / f"{stem}.nc", engine="h5netcdf")
+def _write_continuation(job) -> dict:
+    """The branch's dataset (.nc) and figure (.png), side by side where a process can be
+    forked (`side_by_side`): the summary's file names."""
+    from pathlib import Path
+
+    from .._plots import plot_branch
+    from ._writer import import_writers, side_by_side
+
+    import_writers()
+    ds, out, stem = job
+    out = Path(out)
+
+    def draw():
         fig, _ = plot_branch(ds)
         fig.savefig(out / f"{stem}.png", dpi=150)
-        summary.update(dataset=str(out / f"{stem}.nc"), figure=str(out / f"{stem}.png"))
-    emit(summary, args.json)
+
+    side_by_side(lambda: real_parts(ds).to_netcdf(out / f"{stem}.nc", engine="h5netcdf"), draw)
+    return {"dataset": str(out / f"{stem}.nc"), "figure": str(out / f"{stem}.png")}
 
 
 def _continuation_defaults():
@@ -114,16 +130,21 @@ def add_basins_parser(sub):
     p.set_defaults(func=_cmd_basins)
 
 
+def check_start_options(args):
+    """Refuse `rotorjax basins` without starts, or without a positive --radius."""
+    if args.grid is None and args.random is None:
+        raise ValueError("give the starts: --grid N and/or --random M, with --radius R")
+    if args.radius is None or not args.radius > 0:
+        raise ValueError(f"--radius = {args.radius!r} is not allowed: must be > 0 m")
+
+
 def basin_starts(args):
     """The starts of `rotorjax basins`: the grid, the random set, or both (grid first)."""
     import numpy as np
 
     from .._basins import disc_displacement_grid, random_disturbances
 
-    if args.grid is None and args.random is None:
-        raise ValueError("give the starts: --grid N and/or --random M, with --radius R")
-    if args.radius is None or not args.radius > 0:
-        raise ValueError(f"--radius = {args.radius!r} is not allowed: must be > 0 m")
+    check_start_options(args)
     starts = []
     if args.grid is not None:
         starts.append(np.asarray(disc_displacement_grid(args.grid, args.radius)))
@@ -134,38 +155,65 @@ def basin_starts(args):
 
 
 def _cmd_basins(args):
-    from pathlib import Path
-
     from .._basins import basins
+    from ._writer import import_writers, writer_process
 
-    params = params_from(args)
-    starts = basin_starts(args)
+    check_start_options(args)
     if args.out is not None:
         check_writable(args.out)
-    ds = basins(params, args.omega, starts, n_transient=args.n_transient, n_record=args.n_record,
-                samples_per_rev=args.samples_per_rev, lyapunov=not args.no_lyapunov)  # fmt: skip
-    summary = {"omega": args.omega, "n_starts": int(ds.sizes["start"]),
-               **flag_summary(ds.start_violations.values), "attractors": []}  # fmt: skip
-    for k in range(ds.sizes["attractor"]):
-        row = ds.isel(attractor=k)
-        summary["attractors"].append({
-            "label": int(row.attractor), "name": str(row["name"].values),
-            "fraction": float(row.fraction), "fraction_stderr": float(row.fraction_stderr),
-            "count": int(row["count"]), "motion": _flag(ds, "motion", row.motion),
-            "period": int(row.period), "rub_form": _flag(ds, "rub_form", row.rub_form),
-            "whirl": _flag(ds, "whirl", row.whirl),
-            "whirl_frequency_ratio": finite_or_none(float(row.whirl_frequency_ratio)),
-            "mean_radius_m": finite_or_none(float(row.mean_radius)),
-            "max_penetration_m": finite_or_none(float(row.max_penetration)),
-            "max_deflection_m": finite_or_none(float(row.max_deflection)),
-            **flag_summary(row.violations.values),
-        })  # fmt: skip
-    if args.out is not None:
-        out, stem = Path(args.out), f"basins_omega{args.omega:g}_beta{args.beta:g}"
-        ds.attrs.update(beta=args.beta, command=" ".join(sys.argv))
-        ds.to_netcdf(out / f"{stem}.nc", engine="h5netcdf")
-        summary.update(dataset=str(out / f"{stem}.nc"), figures=_basin_figures(ds, args, out, stem))
+    # The files written by a process of their own, forked before JAX starts (`_writer`).
+    files = writer_process(import_writers, _write_basins) if args.out else None
+    with files or contextlib.nullcontext() as write:
+        params = params_from(args)
+        starts = basin_starts(args)
+        ds = basins(params, args.omega, starts, n_transient=args.n_transient,
+                    n_record=args.n_record, samples_per_rev=args.samples_per_rev,
+                    lyapunov=not args.no_lyapunov)  # fmt: skip
+        summary = {"omega": args.omega, "n_starts": int(ds.sizes["start"]),
+                   **flag_summary(ds.start_violations.values), "attractors": []}  # fmt: skip
+        for k in range(ds.sizes["attractor"]):
+            row = ds.isel(attractor=k)
+            summary["attractors"].append({
+                "label": int(row.attractor), "name": str(row["name"].values),
+                "fraction": float(row.fraction), "fraction_stderr": float(row.fraction_stderr),
+                "count": int(row["count"]), "motion": _flag(ds, "motion", row.motion),
+                "period": int(row.period), "rub_form": _flag(ds, "rub_form", row.rub_form),
+                "whirl": _flag(ds, "whirl", row.whirl),
+                "whirl_frequency_ratio": finite_or_none(float(row.whirl_frequency_ratio)),
+                "mean_radius_m": finite_or_none(float(row.mean_radius)),
+                "max_penetration_m": finite_or_none(float(row.max_penetration)),
+                "max_deflection_m": finite_or_none(float(row.max_deflection)),
+                **flag_summary(row.violations.values),
+            })  # fmt: skip
+        if args.out is not None:
+            ds.attrs.update(beta=args.beta, command=" ".join(sys.argv))
+            figures = _BasinFigures(args.omega, args.beta, args.grid)
+            stem = f"basins_omega{args.omega:g}_beta{args.beta:g}"
+            summary.update(write((ds, figures, args.out, stem)))
     emit(summary, args.json)
+
+
+class _BasinFigures(typing.NamedTuple):
+    """What the basins' figures are titled and laid out by: ω (rad/s), β, the grid's N."""
+
+    omega: float
+    beta: float
+    grid: int | None
+
+
+def _write_basins(job) -> dict:
+    """The basins' dataset (.nc) and figures (.png), side by side where a process can be
+    forked (`side_by_side`): the summary's file names."""
+    from pathlib import Path
+
+    from ._writer import import_writers, side_by_side
+
+    import_writers()
+    ds, figures, out, stem = job
+    out = Path(out)
+    _, files = side_by_side(lambda: ds.to_netcdf(out / f"{stem}.nc", engine="h5netcdf"),
+                            lambda: _basin_figures(ds, figures, out, stem))  # fmt: skip
+    return {"dataset": str(out / f"{stem}.nc"), "figures": files}
 
 
 def _flag(ds, variable, code):
@@ -174,7 +222,7 @@ def _flag(ds, variable, code):
     return ds[variable].attrs["flag_meanings"].split()[code] if code >= 0 else None
 
 
-def _basin_figures(ds, args, out, stem):
+def _basin_figures(ds, figures: _BasinFigures, out, stem):
     """The fractions as bars (grey: outside the validity envelope) and, for a grid, the image
     of its starts' labels over (z1, y1): the files written."""
     import matplotlib
@@ -194,14 +242,14 @@ def _basin_figures(ds, args, out, stem):
 
         ax.legend(handles=[Patch(color=ENVELOPE_GREY, label=ENVELOPE_LABEL)], fontsize="small")
     ax.set(xlabel="fraction of starts", xlim=(0, 1),
-           title=f"basins at ω = {args.omega:g} rad/s, β = {args.beta:g}")  # fmt: skip
+           title=f"basins at ω = {figures.omega:g} rad/s, β = {figures.beta:g}")  # fmt: skip
     files = [out / f"{stem}_fractions.png"]
     fig.savefig(files[0], dpi=130)
     plt.close(fig)
-    if args.grid is not None:  # the grid's starts come first
+    if figures.grid is not None:  # the grid's starts come first
         from .._plots import plot_basin_image
 
-        fig, _ = plot_basin_image(ds.isel(start=slice(0, args.grid**2)), args.grid)
+        fig, _ = plot_basin_image(ds.isel(start=slice(0, figures.grid**2)), figures.grid)
         files.append(out / f"{stem}_image.png")
         fig.savefig(files[-1], dpi=130)
         plt.close(fig)

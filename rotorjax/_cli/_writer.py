@@ -22,6 +22,24 @@ import warnings
 WRITER_PROCESS_VARIABLE = "ROTORJAX_WRITER_PROCESS"
 
 
+def import_plotting():
+    """Imports what drawing a figure needs (matplotlib's Agg, pyplot, rotorjax's plots)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot
+
+    from .. import _plots  # noqa: F401
+
+
+def import_writers():
+    """Imports what writing a dataset and a figure needs (xarray, netCDF, matplotlib's Agg)."""
+    import h5netcdf  # noqa: F401
+    import xarray  # noqa: F401
+
+    import_plotting()
+
+
 def can_fork(environ=os.environ) -> bool:
     """Whether a writer process may be forked now: on Linux, with no other Python thread
     and JAX's backend not started (its threads would not survive a fork), unless
