@@ -4,10 +4,11 @@ Importing xarray, h5netcdf and matplotlib takes about 0.7 s of one core, and wri
 dataset needs them only at the end. Forked before JAX's runtime starts, a child process
 imports them on the second core while this one still imports, traces and compiles on the
 first (the cold README main job's median 8.4 against 9.1 s over six interleaved rounds,
-BENCHMARKS.md, session 29); it is then sent what to write. Where a fork is not safe or not
-possible (JAX's backend has started, other Python threads run, not Linux, the fork fails,
-or `ROTORJAX_WRITER_PROCESS=off`), the same work runs in this process, its imports beside
-XLA (`meanwhile`).
+BENCHMARKS.md, session 29); it is then sent what to write, and draws the figures in a
+process forked beside the one writing the dataset (`side_by_side`). Where a fork is not
+safe or not possible (JAX's backend has started, other Python threads run, not Linux, the
+fork fails, or `ROTORJAX_WRITER_PROCESS=off`), the same work runs in this process, its
+imports beside XLA (`meanwhile`).
 """
 
 import contextlib
