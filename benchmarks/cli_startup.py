@@ -1,5 +1,6 @@
-"""End-to-end time of the README main job and of one `simulate --json` point, as a new user
-meets them: `python -m benchmarks.cli_startup`.
+"""End-to-end time of the README main job, of one `simulate --json` point and of the commands
+that write files (`--commands`, from `COMMANDS`), as a new user meets them:
+`python -m benchmarks.cli_startup`.
 
 Every run is a fresh process (`python -m rotorjax ...`). "cold" runs on an empty compilation
 cache (a new `ROTORJAX_CACHE_DIR`), "warm" is the next run on the same folder. With
@@ -27,12 +28,19 @@ import tempfile
 import time
 from pathlib import Path
 
+#: Each command's arguments; "{out}" is a new output folder of the run's.
 COMMANDS = {
-    "bifurcation": ["bifurcation", "--json"],
+    "bifurcation": ["bifurcation", "--json", "--out", "{out}"],
     # The main job without the Lyapunov tangent: what the cold run costs with a free tangent.
-    "bifurcation_no_lyapunov": ["bifurcation", "--json", "--no-lyapunov"],
+    "bifurcation_no_lyapunov": ["bifurcation", "--json", "--no-lyapunov", "--out", "{out}"],
     "simulate": ["simulate", "--omega", "110", "--beta", "0.5", "--json"],
-}
+    # The commands that write files beside their JSON (session 30's writer process).
+    "simulate_plot": ["simulate", "--omega", "110", "--beta", "0.5", "--json", "--plot", "{out}"],
+    "continuation": ["continuation", "--start", "100", "--stop", "200", "--max-points", "40",
+                     "--json", "--out", "{out}"],
+    "basins": ["basins", "--omega", "500", "--grid", "8", "--radius", "0.003", "--n-transient",
+               "100", "--json", "--out", "{out}"],
+}  # fmt: skip
 
 
 #: JAX's log line for one XLA compile (`JAX_LOG_COMPILES=1`): the program and its seconds.
@@ -106,10 +114,8 @@ def measure(trees, commands, repeats, workdir, phases=False, numba=None):
                 env["ROTORJAX_CACHE_DIR"] = str(cache)
                 if phases:
                     env["JAX_LOG_COMPILES"] = "1"
-                out = Path(workdir) / f"out-{tree}-{k}"
-                argv = list(COMMANDS[command])
-                if command.startswith("bifurcation"):
-                    argv += ["--out", str(out)]
+                out = Path(workdir) / f"out-{tree}-{command}-{k}"
+                argv = [a.replace("{out}", str(out)) for a in COMMANDS[command]]
                 for kind in ("cold", "warm"):
                     wall, cpu, phase = _run(argv, env, workdir)
                     results[tree][command][kind].append((wall, cpu, phase))
