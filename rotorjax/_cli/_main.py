@@ -27,6 +27,8 @@ if typing.TYPE_CHECKING:
     from pathlib import Path
 
     from .._bifurcation import BifurcationArrays
+    from .._params import RotorParams
+    from .._solution import Solution
 
 
 def _cmd_info(args):
@@ -100,8 +102,8 @@ class _SimulationFigures(typing.NamedTuple):
     """What `rotorjax simulate --plot` draws: the solution and parameters (NumPy leaves)
     and the folder."""
 
-    sol: typing.Any
-    params: typing.Any
+    sol: "Solution"
+    params: "RotorParams"
     out_dir: str
 
 

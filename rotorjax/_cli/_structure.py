@@ -49,7 +49,7 @@ def _cmd_continuation(args):
     if args.out is not None:
         check_writable(args.out)
     # The files written by a process of their own, forked before JAX starts (`_writer`).
-    files = writer_process(import_writers, _write_continuation) if args.out else None
+    files = writer_process(import_writers, _write_continuation) if args.out is not None else None
     with files or contextlib.nullcontext() as write:
         params = params_from(args)
         ds = continuation(
@@ -162,7 +162,7 @@ def _cmd_basins(args):
     if args.out is not None:
         check_writable(args.out)
     # The files written by a process of their own, forked before JAX starts (`_writer`).
-    files = writer_process(import_writers, _write_basins) if args.out else None
+    files = writer_process(import_writers, _write_basins) if args.out is not None else None
     with files or contextlib.nullcontext() as write:
         params = params_from(args)
         starts = basin_starts(args)
