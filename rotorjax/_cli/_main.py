@@ -2,7 +2,6 @@
 
 import argparse
 import atexit
-import contextlib
 import gc
 import json
 import logging
@@ -55,8 +54,7 @@ def _cmd_simulate(args):
     if args.plot:
         check_writable(args.plot, "--plot")
     # The figures drawn by a process of their own, forked before JAX starts (`_writer`).
-    plots = writer_process(import_plotting, _simulate_plots) if args.plot else None
-    with plots or contextlib.nullcontext() as draw:
+    with writer_process(import_plotting, _simulate_plots, wanted=bool(args.plot)) as draw:
         params = params_from(args)
         settings = solver_kwargs(args)
         cfg = SolverConfig(**settings).resolved()

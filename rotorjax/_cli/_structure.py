@@ -1,7 +1,6 @@
 """The subcommands that show the structure behind the brute-force diagrams: `continuation`
 (branches of periodic orbits) and `basins` (which attractor each start reaches)."""
 
-import contextlib
 import sys
 import typing
 
@@ -49,8 +48,7 @@ def _cmd_continuation(args):
     if args.out is not None:
         check_writable(args.out)
     # The files written by a process of their own, forked before JAX starts (`_writer`).
-    files = writer_process(import_writers, _write_continuation) if args.out is not None else None
-    with files or contextlib.nullcontext() as write:
+    with writer_process(import_writers, _write_continuation, wanted=args.out is not None) as write:
         params = params_from(args)
         ds = continuation(
             params, args.param, args.start, args.stop, omega=args.omega, period=args.period,
@@ -162,8 +160,7 @@ def _cmd_basins(args):
     if args.out is not None:
         check_writable(args.out)
     # The files written by a process of their own, forked before JAX starts (`_writer`).
-    files = writer_process(import_writers, _write_basins) if args.out is not None else None
-    with files or contextlib.nullcontext() as write:
+    with writer_process(import_writers, _write_basins, wanted=args.out is not None) as write:
         params = params_from(args)
         starts = basin_starts(args)
         ds = basins(params, args.omega, starts, n_transient=args.n_transient,

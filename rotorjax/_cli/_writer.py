@@ -61,18 +61,19 @@ def can_fork(environ=os.environ) -> bool:
 
 
 @contextlib.contextmanager
-def writer_process(prepare, write):
+def writer_process(prepare, write, *, wanted: bool = True):
     """Within the block, `submit(job)` returns `write(job)`, run in a child process forked
     on entering it (where `can_fork()`, and the fork succeeds), which has run `prepare()`
     (its imports) meanwhile; else in this process, `prepare()` beside XLA (`meanwhile`). The
     child's exception is raised by `submit`. Leaving the block without a `submit` ends
-    the child at once. `job` and the result are pickled."""
+    the child at once. `job` and the result are pickled. Without `wanted` (a command with
+    nothing to write) the block gets None, and nothing is forked or imported."""
     from .._program_cache import meanwhile
 
-    child = None
-    if can_fork():
-        with contextlib.suppress(OSError):  # no process to spare: write here
-            child = _Child(prepare, write)
+    if not wanted:
+        yield None
+        return
+    child = _fork(prepare, write)
     if child is None:
         with meanwhile(prepare):
             yield write
@@ -88,10 +89,7 @@ def side_by_side(here, there):
     `can_fork()` and the fork succeeds (so in the writer process: the figure drawn while
     the dataset is written, on the core the finished run left idle), else after
     `here()`. `there()`'s exception is raised here; its value is pickled."""
-    child = None
-    if can_fork():
-        with contextlib.suppress(OSError):
-            child = _Child(lambda: None, lambda _: there())
+    child = _fork(lambda: None, lambda _: there())
     if child is None:
         return here(), there()
     try:
@@ -100,6 +98,15 @@ def side_by_side(here, there):
         return first, child.result()
     finally:
         child.close()
+
+
+def _fork(prepare, write) -> "_Child | None":
+    """A `_Child` where `can_fork()` and the fork succeeds, else None (no process to spare:
+    the caller works in this one)."""
+    if can_fork():
+        with contextlib.suppress(OSError):
+            return _Child(prepare, write)
+    return None
 
 
 class _Child:
