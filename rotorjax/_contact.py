@@ -16,6 +16,7 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, ArrayLike, Float
 
+from ._arrays import as_float
 from ._coating_share import _cubic_root_high, coating_share_closed_form
 
 CHI = 0.01
@@ -443,9 +444,7 @@ class SmoothContact(AbstractContact):
     - `epsilon`: the smoothing width ε (m), > 0; default `DEFAULT_EPSILON` (1e-6).
     """
 
-    epsilon: Float[Array, ""] = eqx.field(
-        converter=lambda x: jnp.asarray(x, dtype=float), default=DEFAULT_EPSILON
-    )
+    epsilon: Float[Array, ""] = eqx.field(converter=as_float, default=DEFAULT_EPSILON)
 
     def __check_init__(self):
         epsilon = self.epsilon

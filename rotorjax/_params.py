@@ -10,6 +10,7 @@ import numpy as np
 from jaxtyping import Array, ArrayLike, Float
 
 from . import _contact, _shaft
+from ._arrays import as_float
 from ._limits import Limits
 
 KhConvention = Literal["internal", "external", "given"]
@@ -18,12 +19,8 @@ FRICTION_LAWS = ("paper", "slip")
 """The friction laws of `RotorParams.friction`."""
 
 
-def _as_float(x):
-    return jnp.asarray(x, dtype=float)
-
-
 def _param(default):
-    return eqx.field(converter=_as_float, default=default)
+    return eqx.field(converter=as_float, default=default)
 
 
 class RotorParams(eqx.Module):
@@ -158,7 +155,7 @@ class RotorParams(eqx.Module):
         if "beta" in fields:
             raise ValueError("give the axial load as N or as beta, not both")
         base = cls(**fields)
-        return dataclasses.replace(base, beta=jnp.asarray(N, dtype=float) / base.P0)
+        return dataclasses.replace(base, beta=as_float(N) / base.P0)
 
     def replace(self, **changes) -> "RotorParams":
         """A copy with `changes` applied and validated (when the values are concrete)."""
@@ -175,7 +172,7 @@ def with_coating_modulus(params: RotorParams, E_coating: ArrayLike) -> RotorPara
 
     **Returns:** a new `RotorParams` (not validated).
     """
-    value = jnp.asarray(E_coating, dtype=float)
+    value = as_float(E_coating)
     return eqx.tree_at(lambda p: (p.E1, p.E2), params, (value, value))
 
 
@@ -196,7 +193,7 @@ def with_field(params: RotorParams, name: str, value: ArrayLike) -> RotorParams:
         raise ValueError(
             f"unknown parameter {name!r}: must be 'E_coating' or one of {', '.join(NUMERIC_FIELDS)}"
         )
-    return eqx.tree_at(lambda p: getattr(p, name), params, jnp.asarray(value, dtype=float))
+    return eqx.tree_at(lambda p: getattr(p, name), params, as_float(value))
 
 
 NUMERIC_FIELDS = tuple(

@@ -7,6 +7,7 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import ArrayLike, Float
 
+from ._arrays import as_float
 from ._limits import UNCHECKED
 from ._params import RotorParams
 from ._program_cache import disk_cached_jit
@@ -100,7 +101,7 @@ def check_omega(omega) -> jax.Array:
 
 def check_state(y0, name="y0") -> jax.Array:
     """A starting state (…, 8) as a float array (default: rest)."""
-    y0 = jax.device_put(np.zeros(8)) if y0 is None else jnp.asarray(y0, dtype=float)
+    y0 = as_float(np.zeros(8) if y0 is None else y0)
     if y0.shape[-1:] != (8,):
         raise ValueError(
             f"{name} has shape {y0.shape}: must end in 8 (the state of rotorjax.STATE_NAMES)"

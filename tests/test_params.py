@@ -6,7 +6,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
-from helpers import assert_significant
+from helpers import CompileLog, assert_significant
 
 import rotorjax as rj
 
@@ -82,6 +82,23 @@ def test_grad_reaches_every_numeric_field(params):
 def test_fields_are_float64_arrays(params):
     for name in rj._params.NUMERIC_FIELDS:
         assert getattr(params, name).dtype == jnp.float64, name
+
+
+def test_host_numbers_become_fields_without_compiling(caplog):
+    # An integer batch of a shape no other test uses: jnp.asarray(x, dtype=float) would
+    # compile a conversion program for it.
+    k_s = np.arange(1, 14) * 1_000_000
+    with CompileLog(caplog) as log:
+        params = rj.RotorParams(k_s=k_s, E1=3.5e9)
+    assert log.names == []
+    assert params.k_s.dtype == jnp.float64 and params.E1.dtype == jnp.float64
+    np.testing.assert_array_equal(params.k_s, k_s.astype(np.float64))
+
+
+def test_traced_fields_stay_traced(params):
+    # Under jit the converter sees a tracer, and the field is the tracer's value.
+    k_eq = jax.jit(lambda E: rj.RotorParams(E=E).k_eq)(params.E)
+    assert_significant(k_eq, params.k_eq)
 
 
 def test_replace_validates():

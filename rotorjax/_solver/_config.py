@@ -12,10 +12,10 @@ from typing import Literal
 
 import equinox as eqx
 import jax
-import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array
 
+from .._arrays import as_float
 from .._contact import DEFAULT_EPSILON
 
 ContactMode = Literal["smooth", "exact", "paper", "smooth_then_exact"]
@@ -32,15 +32,11 @@ ADAPTIVE_STEPS_PER_REV = 1000
 EVENT_INTERVAL_MAX_STEPS = 4096
 
 
-def _as_float(x):
-    return jnp.asarray(x, dtype=float)
-
-
 def _setting(default, help, *, static=True, units=None):
     metadata = {"help": help, "units": units}
     if static:
         return eqx.field(static=True, default=default, metadata=metadata)
-    return eqx.field(converter=_as_float, default=default, metadata=metadata)
+    return eqx.field(converter=as_float, default=default, metadata=metadata)
 
 
 class SolverConfig(eqx.Module):
