@@ -6,9 +6,10 @@ exposes every CPU core as a host device (`XLA_FLAGS`), so that batched entry poi
 over them; `ROTORJAX_HOST_DEVICES=off` (or your own `XLA_FLAGS` device count) prevents it.
 On a CPU with AVX-512 it asks XLA for 512-bit vectors; `ROTORJAX_CPU_VECTOR_WIDTH=off` (or
 your own `--xla_cpu_prefer_vector_width`) prevents it. It makes XLA's CPU compiler compile
-each loop as one kernel, but in Newton's programs, and skip LLVM's instruction schedulers
-(`ROTORJAX_CPU_LOOP_KERNELS=off` and `ROTORJAX_CPU_FAST_COMPILE=off`, or your own
-`--xla_backend_extra_options`, prevent it).
+each loop as one kernel, but in Newton's programs, skip LLVM's instruction schedulers and
+emit its fusions with its faster-compiling LLVM IR emitters (`ROTORJAX_CPU_LOOP_KERNELS=off`
+and `ROTORJAX_CPU_FAST_COMPILE=off`, or your own `--xla_backend_extra_options` and
+`--xla_cpu_use_fusion_emitters`, prevent it).
 The paper's equations, one function each, are in `rotorjax.equations`.
 """
 
@@ -18,12 +19,14 @@ import typing as _typing
 
 from ._platform import use_all_cores as _use_all_cores
 from ._platform import use_backend_options as _use_backend_options
+from ._platform import use_fast_fusion_emitters as _use_fast_fusion_emitters
 from ._platform import use_lane_independent_scheduler as _use_lane_independent_scheduler
 from ._platform import use_wide_vectors as _use_wide_vectors
 
 _use_all_cores()  # every core a host device, if JAX has not started (see README)
 _use_wide_vectors()  # 512-bit vectors on a CPU with AVX-512, likewise
 _use_backend_options()  # loops as one CPU kernel, LLVM's fast compile (see README)
+_use_fast_fusion_emitters()  # XLA's faster-compiling fusion emitters (see README)
 _use_lane_independent_scheduler()  # results independent of the chunk's lanes (see README)
 
 import jax as _jax

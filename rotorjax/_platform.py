@@ -1,13 +1,14 @@
 """How rotorjax sets JAX up before it starts: every CPU core as a host device, 512-bit
 vectors on a CPU with AVX-512, every loop one CPU kernel, LLVM's instruction schedulers
-skipped, XLA's memory-minimizing scheduler, and the command line's persistent compilation
-cache; and the compiler options of Newton's programs (`without_loop_kernels`).
+skipped, XLA's LLVM IR fusion emitters, XLA's memory-minimizing scheduler, and the command
+line's persistent compilation cache; and the compiler options of Newton's programs
+(`without_loop_kernels`).
 
 Nothing here changes JAX once its backend has started, and the user's own settings win:
 an `XLA_FLAGS` that already sets `--xla_force_host_platform_device_count`,
-`--xla_cpu_prefer_vector_width`, `--xla_backend_extra_options` or
-`--xla_cpu_enable_concurrency_optimized_scheduler`, a `JAX_COMPILATION_CACHE_DIR`, or the
-variables below.
+`--xla_cpu_prefer_vector_width`, `--xla_backend_extra_options`,
+`--xla_cpu_use_fusion_emitters` or `--xla_cpu_enable_concurrency_optimized_scheduler`, a
+`JAX_COMPILATION_CACHE_DIR`, or the variables below.
 """
 
 import os
@@ -22,7 +23,8 @@ ENV_VECTOR_WIDTH = "ROTORJAX_CPU_VECTOR_WIDTH"
 #: `on` (default: every loop one CPU kernel, but in the Newton programs of
 #: `without_loop_kernels`), `all` (theirs too), `off` (XLA's own threshold) or a byte threshold.
 ENV_LOOP_KERNELS = "ROTORJAX_CPU_LOOP_KERNELS"
-#: `on` (default: LLVM's instruction schedulers skipped where no JAX plugin is installed) or `off`.
+#: `on` (default: LLVM's instruction schedulers skipped where no JAX plugin is installed, and
+#: XLA's LLVM IR fusion emitters) or `off`.
 ENV_FAST_COMPILE = "ROTORJAX_CPU_FAST_COMPILE"
 #: The command line's compilation cache folder, or `off`.
 ENV_CACHE_DIR = "ROTORJAX_CACHE_DIR"
@@ -203,16 +205,43 @@ def fast_compile_options(environ=os.environ, plugins: bool | None = None) -> tup
     0.2–2.2 s and change no result (BENCHMARKS.md, session 25); `off`, none. LLVM's options
     are global, and a GPU's compiler is LLVM too, so none are set where a JAX plugin (a
     GPU's: the `jax_plugins` package) is installed (`plugins` overrides the check)."""
-    value = environ.get(ENV_FAST_COMPILE, "on").strip().lower()
-    if value in _OFF:
+    if not _fast_compile(environ):
         return ()
-    if value not in ("", "on"):
-        raise ValueError(f"{ENV_FAST_COMPILE} = {value!r} is not allowed: must be 'on' or 'off'")
     if plugins is None:
         import importlib.util
 
         plugins = importlib.util.find_spec("jax_plugins") is not None
     return () if plugins else FAST_COMPILE_OPTIONS
+
+
+def _fast_compile(environ) -> bool:
+    """Whether `ROTORJAX_CPU_FAST_COMPILE` is on (the default)."""
+    value = environ.get(ENV_FAST_COMPILE, "on").strip().lower()
+    if value in _OFF:
+        return False
+    if value not in ("", "on"):
+        raise ValueError(f"{ENV_FAST_COMPILE} = {value!r} is not allowed: must be 'on' or 'off'")
+    return True
+
+
+#: XLA's CPU flag for its MLIR fusion emitters (on by default).
+FUSION_EMITTERS_FLAG = "--xla_cpu_use_fusion_emitters"
+
+
+def use_fast_fusion_emitters(environ=os.environ) -> bool:
+    """Under `ROTORJAX_CPU_FAST_COMPILE=on` (the default), have XLA's CPU compiler emit its
+    fusions with its LLVM IR emitters, not its MLIR fusion emitters, before JAX's backend
+    starts, unless the user's `XLA_FLAGS` sets `FUSION_EMITTERS_FLAG`. They compile a small
+    kernel in about a quarter of the time (2.6 against 11 ms of CPU), and the README main
+    job has some 110 kernels outside its loops: its cold run 5.9 → 4.9 s. Where every loop
+    is one kernel (the default) the results are the same to the last bit; programs with a
+    kernel launch per fusion and step (Newton's, the paper's scheme) round otherwise in the
+    last bits (BENCHMARKS.md, session 31). The flag is XLA:CPU's alone. Returns whether
+    it set it."""
+    if not _fast_compile(environ) or not _ours_to_set(environ, FUSION_EMITTERS_FLAG):
+        return False
+    _add_xla_flag(environ, FUSION_EMITTERS_FLAG, "false")
+    return True
 
 
 def use_backend_options(environ=os.environ, plugins: bool | None = None) -> list[str]:

@@ -19,6 +19,7 @@ from rotorjax._batching import DEFAULT_CHUNK, VECTOR_LANES, chunk_layout
 from rotorjax._cli._main import PROGRAM_FOLDER
 from rotorjax._platform import (
     FAST_COMPILE_OPTIONS,
+    FUSION_EMITTERS_FLAG,
     LOOP_KERNEL_BYTES,
     cache_dir,
     cpu_has_avx512,
@@ -27,6 +28,7 @@ from rotorjax._platform import (
     loop_kernel_bytes,
     use_all_cores,
     use_backend_options,
+    use_fast_fusion_emitters,
     use_lane_independent_scheduler,
     vector_width,
     without_loop_kernels,
@@ -38,7 +40,7 @@ from rotorjax._platform import (
 #: runner, sharded, chunks of two points). The first two split their points into chunks of
 #: other sizes on one and two devices (`CHUNKS`); the event-located ones keep theirs.
 SCRIPT = """
-import json, sys, tempfile
+import json, os, sys, tempfile
 from pathlib import Path
 import jax, numpy as np, xarray as xr
 import rotorjax as rj
@@ -70,6 +72,7 @@ with tempfile.TemporaryDirectory() as folder:
     summary = run_grid_study(study, Path(folder) / "exact.zarr", progress=False)
     store = xr.open_zarr(Path(folder) / "exact.zarr").load()
 print(json.dumps({"devices": len(jax.devices()), "study_devices": summary["devices"],
+                  "flags": os.environ.get("XLA_FLAGS", ""),
                   "exact_study": hexes(store.poincare) + hexes(store.status),
                   "bifurcation": hexes(ds.poincare) + hexes(ds.lyapunov) + hexes(ds.motion),
                   "grid": hexes(smooth.poincare) + hexes(smooth.max_penetration),
@@ -285,8 +288,43 @@ def test_results_do_not_depend_on_fast_compile():
     slow = _run_with({"ROTORJAX_CPU_FAST_COMPILE": "off"})
     fast = _run_with({"ROTORJAX_CPU_FAST_COMPILE": "on"})
     assert FAST_COMPILE_OPTIONS[0] not in slow["flags"]
+    assert FUSION_EMITTERS_FLAG not in slow["flags"]
     assert all(option in fast["flags"] for option in FAST_COMPILE_OPTIONS)
+    assert f"{FUSION_EMITTERS_FLAG}=false" in fast["flags"]
     assert slow["results"] == fast["results"]  # to the last bit
+
+
+@pytest.mark.parametrize(
+    "result", ["bifurcation", "grid", "adaptive_bifurcation", "exact_bifurcation", "exact_study"]
+)
+def test_batched_results_do_not_depend_on_fast_compile(one_and_two, slow_compile, result):
+    # The exponents, the grid runner and the event path too, on one device.
+    fast, _ = one_and_two
+    assert f"{FUSION_EMITTERS_FLAG}=false" in fast["flags"]
+    assert FUSION_EMITTERS_FLAG not in slow_compile["flags"]
+    assert fast[result] == slow_compile[result]  # to the last bit
+
+
+@pytest.fixture(scope="module")
+def slow_compile():
+    return run_on_host_devices(SCRIPT, 1, {"ROTORJAX_CPU_FAST_COMPILE": "off"})
+
+
+def test_fast_fusion_emitters_follow_the_variable_and_a_users_flag(monkeypatch):
+    monkeypatch.setattr("rotorjax._platform.backend_started", lambda: False)
+    environ = {"XLA_FLAGS": "--xla_cpu_prefer_vector_width=256"}
+    assert use_fast_fusion_emitters(environ)  # the default
+    assert environ["XLA_FLAGS"] == f"--xla_cpu_prefer_vector_width=256 {FUSION_EMITTERS_FLAG}=false"
+    off = {"ROTORJAX_CPU_FAST_COMPILE": "off"}
+    assert not use_fast_fusion_emitters(off) and "XLA_FLAGS" not in off
+    mine = f"{FUSION_EMITTERS_FLAG}=true"
+    user = {"XLA_FLAGS": mine}
+    assert not use_fast_fusion_emitters(user) and user["XLA_FLAGS"] == mine
+    with pytest.raises(ValueError, match="ROTORJAX_CPU_FAST_COMPILE = 'fast'"):
+        use_fast_fusion_emitters({"ROTORJAX_CPU_FAST_COMPILE": "fast"})
+    monkeypatch.setattr("rotorjax._platform.backend_started", lambda: True)
+    started = {}
+    assert not use_fast_fusion_emitters(started) and "XLA_FLAGS" not in started
 
 
 def test_cache_folder_follows_flag_then_variables():

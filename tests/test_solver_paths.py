@@ -2,10 +2,11 @@
 (`tests/data/solver_paths_before_refactor.json`, recorded by `record_solver_paths.py`).
 
 With the JAX version of the recording the fixed-step samples must agree to the last bit,
-in the recording's setting (a kernel launch per fusion and step, `ROTORJAX_CPU_LOOP_KERNELS
-=off`, in a fresh process); with another JAX XLA may fuse differently, and they must agree
-to 1e-12 relative. In today's default (each loop one kernel) they must differ from the
-recording by far less than the step's own error. The event-located paths have since changed
+in the recording's setting (a kernel launch per fusion and step, XLA's MLIR fusion emitters:
+`ROTORJAX_CPU_LOOP_KERNELS=off` and `ROTORJAX_CPU_FAST_COMPILE=off`, in a fresh process);
+with another JAX XLA may fuse differently, and they must agree to 1e-12 relative. In today's
+default (each loop one kernel) they must differ from the recording by far less than the
+step's own error. The event-located paths have since changed
 how they step (one step loop, restarted only at contact changes, where the recording
 restarted a solve 16 times a revolution), so they must agree to their tolerance: `rtol` of
 the trajectory's scale.
@@ -45,7 +46,10 @@ EVENT_PATHS = ("exact_events", "smooth_then_exact_events")
 #: at the recording's rtol, gives the recording's bits in today's default too, and is held
 #: to them in this process.)
 FIXED_PATHS = ("smooth_rk4", "exact_located", "paper", "smooth_then_exact_located")
-RECORDED_SETTING = {"ROTORJAX_CPU_LOOP_KERNELS": "off"}
+#: The recording's setting predates loops as kernels and rotorjax's fast compile: a kernel per
+#: fusion, XLA's MLIR fusion emitters (whose kernels round otherwise than its LLVM IR
+#: emitters' in the last bits) and LLVM's instruction schedulers.
+RECORDED_SETTING = {"ROTORJAX_CPU_LOOP_KERNELS": "off", "ROTORJAX_CPU_FAST_COMPILE": "off"}
 #: `record_solver_paths.record` of the fixed-step paths, as one JSON line.
 RECORD_SCRIPT = f"""
 import json, sys
