@@ -1,11 +1,12 @@
-"""XLA's CPU compile against the run, under LLVM options (session 25; both instruction
-schedulers skipped is rotorjax's default since): `python -m benchmarks.compile_options`.
+"""XLA's CPU compile against the run, under LLVM options and XLA's fusion emitters (sessions
+25 and 31; both instruction schedulers skipped, and the LLVM IR emitters, are rotorjax's
+defaults since): `python -m benchmarks.compile_options`.
 
 The README main job's cold run spends most of its time in XLA's compile, and most of that in
 LLVM (`--timeline`). LLVM's options reach XLA's CPU compiler through
 `--xla_backend_extra_options` (an option that starts with `-`). Each variant here is rotorjax's
-loop option (every loop one kernel) plus the variant's LLVM options, in fresh processes,
-interleaved over `--repeats` rounds:
+loop option (every loop one kernel) plus the variant's LLVM options and XLA flags (its fusion
+emitters), in fresh processes, interleaved over `--repeats` rounds:
 
 - the README main job in the process (`rotorjax --no-cache bifurcation --json`): its first
   call (with the compile), XLA's compile (JAX's log), the same call twice more (compiled:
@@ -40,14 +41,22 @@ from .cli_startup import CHILD_LOG_SETUP
 
 ROOT = Path(__file__).parent.parent
 
-#: The variants: LLVM options added to rotorjax's loop option. "no LLVM schedulers" is
-#: rotorjax's default since session 25 (`rotorjax._platform.FAST_COMPILE_OPTIONS`).
+_NO_SCHEDULERS = "-enable-misched=false,-post-RA-scheduler=false"
+_MLIR_EMITTERS = "--xla_cpu_use_fusion_emitters=true"
+_LLVM_IR_EMITTERS = "--xla_cpu_use_fusion_emitters=false"
+
+#: The variants: (LLVM options added to rotorjax's loop option, XLA flags). "no LLVM
+#: schedulers" is rotorjax's default since session 25 (`rotorjax._platform.
+#: FAST_COMPILE_OPTIONS`), and with it XLA's LLVM IR fusion emitters since session 31
+#: (`use_fast_fusion_emitters`). Every variant names its fusion emitters, so that rotorjax
+#: leaves them as given.
 VARIANTS = {
-    "LLVM's defaults": "",
-    "no LLVM schedulers": "-enable-misched=false,-post-RA-scheduler=false",
-    "no machine scheduler": "-enable-misched=false",
-    "no post-RA scheduler": "-post-RA-scheduler=false",
-    "no loop interleaving": "-force-vector-interleave=1",
+    "LLVM's defaults": ("", _MLIR_EMITTERS),
+    "no LLVM schedulers": (_NO_SCHEDULERS, _MLIR_EMITTERS),
+    "no machine scheduler": ("-enable-misched=false", _MLIR_EMITTERS),
+    "no post-RA scheduler": ("-post-RA-scheduler=false", _MLIR_EMITTERS),
+    "no loop interleaving": ("-force-vector-interleave=1", _MLIR_EMITTERS),
+    "no LLVM schedulers, LLVM IR emitters": (_NO_SCHEDULERS, _LLVM_IR_EMITTERS),
 }
 
 _MAIN_JOB = """
@@ -128,15 +137,16 @@ def backend_options(llvm: str) -> str:
     return "--xla_backend_extra_options=" + ",".join(options + ([llvm] if llvm else []))
 
 
-def _environment(llvm: str) -> dict:
+def _environment(variant: tuple[str, str]) -> dict:
+    llvm, xla = variant
     env = dict(os.environ, JAX_ENABLE_COMPILATION_CACHE="false")
-    env["XLA_FLAGS"] = f"{env.get('XLA_FLAGS', '')} {backend_options(llvm)}".strip()
+    env["XLA_FLAGS"] = f"{env.get('XLA_FLAGS', '')} {backend_options(llvm)} {xla}".strip()
     return env
 
 
-def _child(code: str, llvm: str, *args) -> dict:
+def _child(code: str, variant: tuple[str, str], *args) -> dict:
     program = f"{CHILD_LOG_SETUP}W9 = {W9!r}\n{code}"  # the workload, `_worker.W9`
-    run = subprocess.run([sys.executable, "-c", program, *args], env=_environment(llvm),
+    run = subprocess.run([sys.executable, "-c", program, *args], env=_environment(variant),
                          cwd=ROOT, capture_output=True, text=True)  # fmt: skip
     if run.returncode != 0:
         raise RuntimeError(run.stderr[-3000:])
@@ -155,14 +165,15 @@ def _phase(frames: str) -> str:
     return "other"
 
 
-def timeline(llvm: str, rate: int = 499) -> dict:
+def timeline(variant: tuple[str, str], rate: int = 499) -> dict:
     """One cold main job under `perf record`: {phase: (CPU s, first s, last s)} and "wall"."""
     with tempfile.TemporaryDirectory() as folder:
         data = Path(folder) / "perf.data"
         command = [sys.executable, "-m", "rotorjax", "--no-cache", "bifurcation", "--json",
                    "--out", folder]  # fmt: skip
         record = ["perf", "record", "-F", str(rate), "-g", "-o", str(data), "--", *command]
-        subprocess.run(record, env=_environment(llvm), cwd=ROOT, capture_output=True, check=True)
+        subprocess.run(record, env=_environment(variant), cwd=ROOT, capture_output=True,
+                       check=True)  # fmt: skip
         script = subprocess.run(["perf", "script", "-i", str(data), "-F", "tid,time,ip,sym"],
                                 capture_output=True, text=True, check=True).stdout  # fmt: skip
     samples = []
@@ -201,7 +212,7 @@ def main(argv=None):
             print(name, *(rows[name][w][-1] for w in rows[name]), flush=True)
     baseline = rows[names[0]]["main"][0]["digest"]
     print(
-        "| LLVM options | main job: XLA (s) | first (s) | compiled (s) | same results "
+        "| variant | main job: XLA (s) | first (s) | compiled (s) | same results "
         "| W9 smooth: first (s) | compiled (s) | located exact W9: compiled (s) "
         "| event path W1: compiled (s) |\n|---|---|---|---|---|---|---|---|---|"
     )
@@ -218,17 +229,17 @@ def main(argv=None):
             *(f"{statistics.median(x for r in rows[name]['exact'] for x in r[w][1:]):.3f}"
               for w in ("located", "w1_events")),
         ]  # fmt: skip
-        print(f"| {VARIANTS[name] or name} | " + " | ".join(cells) + " |")
+        print(f"| {name} | " + " | ".join(cells) + " |")
     if args.timeline and shutil.which("perf"):
-        print("\n| LLVM options | phase | CPU (s) | from (s) | to (s) |\n|---|---|---|---|---|")
+        print("\n| variant | phase | CPU (s) | from (s) | to (s) |\n|---|---|---|---|---|")
         for name in names:
             phases = timeline(VARIANTS[name])
             for phase in ("HLO passes", "fusion emitters", "LLVM", "run", "other"):
                 if phase in phases:
                     cpu, first, last = phases[phase]
-                    print(f"| {VARIANTS[name] or name} | {phase} | {cpu:.2f} | {first:.2f} "
+                    print(f"| {name} | {phase} | {cpu:.2f} | {first:.2f} "
                           f"| {last:.2f} |")  # fmt: skip
-            print(f"| {VARIANTS[name] or name} | (wall) | | 0 | {phases['wall']:.2f} |")
+            print(f"| {name} | (wall) | | 0 | {phases['wall']:.2f} |")
 
 
 if __name__ == "__main__":
