@@ -56,7 +56,7 @@ VARIANTS = {
     "no machine scheduler": ("-enable-misched=false", _MLIR_EMITTERS),
     "no post-RA scheduler": ("-post-RA-scheduler=false", _MLIR_EMITTERS),
     "no loop interleaving": ("-force-vector-interleave=1", _MLIR_EMITTERS),
-    "no LLVM schedulers, LLVM IR emitters": (_NO_SCHEDULERS, _LLVM_IR_EMITTERS),
+    "no LLVM schedulers + LLVM IR emitters": (_NO_SCHEDULERS, _LLVM_IR_EMITTERS),
 }
 
 _MAIN_JOB = """
