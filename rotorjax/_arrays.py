@@ -11,9 +11,13 @@ def as_float(x: ArrayLike) -> Float[Array, "..."]:
 
     A host number (a Python or NumPy number or array) is put on the default device as it
     is: `jnp.asarray(x, dtype=float)` would compile a small conversion program in every
-    new process (0.02–0.05 s, BENCHMARKS.md, session 31). A JAX array or tracer goes
-    through `jnp.asarray`.
+    new process (0.03–0.07 s, BENCHMARKS.md, session 31). A JAX array or tracer, or a list
+    that holds one, goes through `jnp.asarray`.
     """
     if isinstance(x, jax.Array):  # tracers too
         return jnp.asarray(x, dtype=float)
-    return jax.device_put(np.asarray(x, dtype=np.float64))
+    try:
+        host = np.asarray(x, dtype=np.float64)
+    except jax.errors.TracerArrayConversionError:
+        return jnp.asarray(x, dtype=float)
+    return jax.device_put(host)

@@ -232,12 +232,12 @@ def use_fast_fusion_emitters(environ=os.environ) -> bool:
     """Under `ROTORJAX_CPU_FAST_COMPILE=on` (the default), have XLA's CPU compiler emit its
     fusions with its LLVM IR emitters, not its MLIR fusion emitters, before JAX's backend
     starts, unless the user's `XLA_FLAGS` sets `FUSION_EMITTERS_FLAG`. They compile a small
-    kernel in about a quarter of the time (2.6 against 11 ms of CPU), and the README main
-    job has some 110 kernels outside its loops: its cold run 5.9 → 4.9 s. Where every loop
-    is one kernel (the default) the results are the same to the last bit; programs with a
-    kernel launch per fusion and step (Newton's, the paper's scheme) round otherwise in the
-    last bits (BENCHMARKS.md, session 31). The flag is XLA:CPU's alone. Returns whether
-    it set it."""
+    kernel in about a third of the time (3.4 against 11.3 ms of CPU), and the README main
+    job's two programs, with some 110 kernels beside their loops, in a quarter less
+    (BENCHMARKS.md, session 31). Where every loop is one kernel (the default) the results
+    are the same to the last bit; Newton's programs (a kernel launch per fusion and step)
+    and the paper's scheme round otherwise in the last bits. The flag is XLA:CPU's alone.
+    Returns whether it set it."""
     if not _fast_compile(environ) or not _ours_to_set(environ, FUSION_EMITTERS_FLAG):
         return False
     _add_xla_flag(environ, FUSION_EMITTERS_FLAG, "false")

@@ -99,6 +99,9 @@ def test_traced_fields_stay_traced(params):
     # Under jit the converter sees a tracer, and the field is the tracer's value.
     k_eq = jax.jit(lambda E: rj.RotorParams(E=E).k_eq)(params.E)
     assert_significant(k_eq, params.k_eq)
+    # A list that holds a tracer, too.
+    k_s = jax.jit(lambda k: rj.RotorParams(k_s=[k, 3e6]).k_s)(2e6)
+    np.testing.assert_array_equal(k_s, [2e6, 3e6])
 
 
 def test_replace_validates():
