@@ -6,10 +6,9 @@ in the recording's setting (a kernel launch per fusion and step, XLA's MLIR fusi
 `ROTORJAX_CPU_LOOP_KERNELS=off` and `ROTORJAX_CPU_FAST_COMPILE=off`, in a fresh process);
 with another JAX XLA may fuse differently, and they must agree to 1e-12 relative. In today's
 default (each loop one kernel) they must differ from the recording by far less than the
-step's own error. The event-located paths have since changed
-how they step (one step loop, restarted only at contact changes, where the recording
-restarted a solve 16 times a revolution), so they must agree to their tolerance: `rtol` of
-the trajectory's scale.
+step's own error. The event-located paths have since changed how they step (one step loop,
+restarted only at contact changes, where the recording restarted a solve 16 times a
+revolution), so they must agree to their tolerance: `rtol` of the trajectory's scale.
 """
 
 import json
