@@ -8,6 +8,7 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, ArrayLike, Bool, Complex, Float, Int
 
+from ._arrays import as_float
 from ._classify import N_LYAPUNOV
 from ._contact import SmoothContact
 from ._params import RotorParams
@@ -131,8 +132,8 @@ def lyapunov_exponent(
     """
     map_scheme(contact, 1.0)  # refuse an unknown contact before any compute
     cfg = _map_config(steps_per_rev, epsilon)
-    omega = jnp.asarray(omega, dtype=float)
-    y0 = jnp.asarray(y0, dtype=float)
+    omega = as_float(omega)
+    y0 = as_float(y0)
     return _lyapunov_exponent(params, omega, y0, cfg, contact, n_rev, n_discard)
 
 
@@ -284,7 +285,6 @@ def find_periodic_orbit(
     if not (isinstance(period, int) and period >= 1):
         raise ValueError(f"period = {period!r} is not allowed: must be an integer >= 1")
     cfg = _map_config(steps_per_rev, epsilon)
-    as_float = lambda x: jnp.asarray(x, dtype=float)  # noqa: E731
     return _find_periodic_orbit(
         params, as_float(omega), as_float(y_seed), cfg, contact, period, as_float(rtol),
         as_float(atol), max_steps,

@@ -10,6 +10,7 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, ArrayLike, Float
 
+from ._arrays import as_float
 from ._batching import map_in_chunks, point_function, runs_in_lockstep
 from ._classify import (
     MAX_PERIOD,
@@ -267,7 +268,7 @@ def bifurcation_arrays(
     n_ics = y0s.shape[0]
     settings = _Settings(cfg=cfg, converge=converge, max_transient=max_transient, chunk=chunk,
                          lyapunov=lyapunov, n_lyapunov=n_lyapunov)  # fmt: skip
-    omega_fixed = None if omega is None else jnp.asarray(omega, dtype=float)
+    omega_fixed = None if omega is None else as_float(omega)
 
     if continuation is not None:
         order = np.argsort(values_np)

@@ -18,6 +18,7 @@ import optax
 import optimistix as optx
 from jaxtyping import Array, Bool, Float, Int
 
+from ._arrays import as_float
 from ._fe import ForceDisplacementCurve
 from ._params import RotorParams
 from ._shaft import buckling_load, restoring_force
@@ -352,7 +353,7 @@ def calibrate(
         if not isinstance(value, int | np.integer) or value < 1:
             raise ValueError(f"{name} = {value!r} is not allowed: must be an integer >= 1")
     _check_curve(curve, len(fit))
-    gtol = jnp.asarray(gtol, dtype=float)  # an array, so that a new value never recompiles
+    gtol = as_float(gtol)  # an array, so that a new value never recompiles
     fitted, report = _fit(curve, params, fit, optimizer, int(steps), int(max_steps), gtol)
     method = type(optimizer).__name__
     if isinstance(optimizer, optax.GradientTransformation):

@@ -21,6 +21,7 @@ import numpy as np
 import optimistix as optx
 from jaxtyping import Array, ArrayLike, Float
 
+from ._arrays import as_float
 from ._params import RotorParams
 
 Kinematics = Literal["corotational", "von_karman"]
@@ -42,8 +43,8 @@ class ForceDisplacementCurve(eqx.Module):
     force: Float[Array, " n"]
 
     def __init__(self, displacement: Float[ArrayLike, " n"], force: Float[ArrayLike, " n"]):
-        self.displacement = jnp.asarray(displacement, dtype=float)
-        self.force = jnp.asarray(force, dtype=float)
+        self.displacement = as_float(displacement)
+        self.force = as_float(force)
 
     def __check_init__(self):
         d, f = self.displacement, self.force
@@ -234,11 +235,11 @@ def fe_force_displacement(
     _check_inputs(displacement, n_elements, kinematics)
     return _curve_jit(
         params,
-        jnp.asarray(displacement, dtype=float),
+        as_float(displacement),
         int(n_elements),
         kinematics,
-        jnp.asarray(rtol, dtype=float),  # arrays, so that new tolerances never recompile
-        jnp.asarray(atol, dtype=float),
+        as_float(rtol),  # arrays, so that new tolerances never recompile
+        as_float(atol),
         max_steps,
     )
 
@@ -255,7 +256,7 @@ def fe_curve(
     - `**kwargs`: `fe_force_displacement`'s keyword arguments.
     """
     force = fe_force_displacement(params, displacement, **kwargs)
-    return ForceDisplacementCurve(jnp.asarray(displacement, dtype=float), force)
+    return ForceDisplacementCurve(as_float(displacement), force)
 
 
 @eqx.filter_jit

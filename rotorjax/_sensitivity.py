@@ -21,6 +21,7 @@ from jaxtyping import Array, ArrayLike, Bool, Float
 
 from ._analysis import lyapunov_exponent
 from ._analysis import smooth_revolution_map as _revolution_map
+from ._arrays import as_float
 from ._classify import N_LYAPUNOV, chaos_threshold, stroboscopic_period
 from ._contact import SmoothContact
 from ._params import NUMERIC_FIELDS, RotorParams, with_field
@@ -208,8 +209,8 @@ class _Options(eqx.Module):
     n_transient: int = eqx.field(static=True)
     n_record: int = eqx.field(static=True)
     max_steps: int = eqx.field(static=True)
-    rtol: Array = eqx.field(converter=lambda x: jnp.asarray(x, dtype=float))
-    atol: Array = eqx.field(converter=lambda x: jnp.asarray(x, dtype=float))
+    rtol: Array = eqx.field(converter=as_float)
+    atol: Array = eqx.field(converter=as_float)
     epsilon: Array
     width: Array | None
 
@@ -365,8 +366,8 @@ def sensitivity(
     omega = check_omega(omega)
     check_rk4_stability(params, omega, steps_per_rev)
     y0 = check_state(y0)
-    eps = jnp.asarray(epsilon, dtype=float)
-    width = None if width is None else jnp.asarray(width, dtype=float)
+    eps = as_float(epsilon)
+    width = None if width is None else as_float(width)
 
     transient = _Options((), "", 0, steps_per_rev, n_transient, n_record, 0, 0.0, 0.0, eps, None)
     poincare = _stroboscopic_jit(params, omega, y0, transient)

@@ -8,6 +8,7 @@ import numpy as np
 import xarray as xr
 from jaxtyping import ArrayLike, Float
 
+from ._arrays import as_float
 from ._batching import map_in_chunks, point_function
 from ._classify import stroboscopic_period
 from ._grid import check_axes
@@ -84,8 +85,8 @@ def sensitivity_map(
     for name, values in mesh.items():
         batched = with_field(batched, name, jnp.asarray(values.reshape(-1)))
     opts = _Options(wrt, response, period, steps_per_rev, n_transient, n_record, max_steps,
-                    rtol, atol, jnp.asarray(epsilon, dtype=float),
-                    None if width is None else jnp.asarray(width, dtype=float))  # fmt: skip
+                    rtol, atol, as_float(epsilon),
+                    None if width is None else as_float(width))  # fmt: skip
     # One state a point: one seed and per-point seeds share the compiled programs.
     seeds = np.broadcast_to(np.asarray(y0), (*shape, 8)).reshape(-1, 8)
     # Two programs, as `sensitivity`'s: the simulations sharded over every device, their

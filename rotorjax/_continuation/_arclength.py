@@ -17,6 +17,7 @@ import jax.numpy as jnp
 import lineax as lx
 from jaxtyping import Array, Bool, Float, Int, PyTree
 
+from .._arrays import as_float
 from .._program_cache import disk_cached_jit
 
 
@@ -136,7 +137,7 @@ def continue_branch(
     new values never recompile.
     """
     numbers = (u0, direction, lam_stop, ds, ds_min, ds_max, rtol, atol, grow)
-    return _continue(residual, args, *(jnp.asarray(x, dtype=float) for x in numbers),
+    return _continue(residual, args, *(as_float(x) for x in numbers),
                      max_points, max_newton, max_newton_start)  # fmt: skip
 
 

@@ -11,6 +11,7 @@ import xarray as xr
 from jaxtyping import ArrayLike, Float
 
 from .._analysis import MAP_CONTACTS
+from .._arrays import as_float
 from .._contact import DEFAULT_EPSILON
 from .._grid import check_axes
 from .._limits import flag_variables, limit_attrs, violations
@@ -152,7 +153,7 @@ def continuation(
     omega_scale = max(abs(start), abs(stop)) if param == "omega" else omega_value
     args = MapArgs(
         with_field(params, param, start) if param != "omega" else params,
-        jnp.asarray(omega_value, dtype=float), jnp.asarray(epsilon, dtype=float),
+        as_float(omega_value), as_float(epsilon),
         jnp.asarray(start), jnp.asarray(stop),
         jnp.asarray([delta0] * 4 + [delta0 * omega_scale] * 4),
     )  # fmt: skip
@@ -227,7 +228,6 @@ def switch_branch(
                         float(branch.special_value.values[index]))  # fmt: skip
     n = u_star.shape[0] - 1
     monodromy = jax.jacfwd(residual)(u_star, args)[:, :n] + jnp.eye(n)
-    as_float = lambda x: jnp.asarray(x, dtype=float)  # noqa: E731
     u, converged = period_doubled_start(doubled, u_star, monodromy, as_float(h), args,
                                         as_float(1e-10), as_float(1e-13), 30)  # fmt: skip
     if not bool(converged):

@@ -12,6 +12,7 @@ import optimistix as optx
 import xarray as xr
 from jaxtyping import Array, Float
 
+from .._arrays import as_float
 from .._limits import flag_variables, violations
 from .._params import NUMERIC_FIELDS, RotorParams, with_field
 from .._program_cache import disk_cached_jit
@@ -96,7 +97,6 @@ def special_point_value(
     args = MapArgs.from_attrs(params, branch.attrs)
     u0 = args.scale(jnp.asarray(branch.special_state.values[index]),
                     float(branch.special_value.values[index]))  # fmt: skip
-    as_float = lambda x: jnp.asarray(x, dtype=float)  # noqa: E731
     return _solve(residual, kind, u0, args, as_float(rtol), as_float(atol), max_steps)
 
 

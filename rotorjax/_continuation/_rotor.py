@@ -12,6 +12,7 @@ import jax.numpy as jnp
 from jaxtyping import Array, Float
 
 from .._analysis import map_scheme
+from .._arrays import as_float
 from .._params import RotorParams, with_field
 from .._solver import SolverConfig, stack_state, unstack_state
 from .._vector_field import Coefficients, penetration
@@ -38,7 +39,7 @@ class MapArgs(eqx.Module):
     @classmethod
     def from_attrs(cls, params: RotorParams, attrs) -> "MapArgs":
         """The arguments a `continuation` dataset's attributes record, for `params`."""
-        as_array = lambda name: jnp.asarray(attrs[name], dtype=float)  # noqa: E731
+        as_array = lambda name: as_float(attrs[name])  # noqa: E731
         if attrs["param"] != "omega":
             params = with_field(params, attrs["param"], attrs["start"])
         return cls(params, as_array("omega_rad_s"), as_array("epsilon_m"), as_array("start"),

@@ -15,6 +15,7 @@ import numpy as np
 import xarray as xr
 from jaxtyping import ArrayLike, Float
 
+from .._arrays import as_float
 from .._contact import DEFAULT_EPSILON
 from .._grid import check_axes
 from .._params import NUMERIC_FIELDS, RotorParams, with_field
@@ -68,7 +69,7 @@ def continuation_seeds(
     NaN where no branch reaches (it ended, or its start did not converge).
     """
     names, x_name, values, omega0, x0 = _check(params, axes, omega, period, steps_per_rev)
-    settings = (jnp.asarray(ds_max, dtype=float), max_points)
+    settings = (as_float(ds_max), max_points)
     omega_residual = PeriodicOrbitResidual("omega", period, steps_per_rev, "smooth")
     x_grid = values[x_name] if x_name else np.asarray([np.nan])
     x_stops = _stops(x0, x_grid) if x_name else []
@@ -136,7 +137,7 @@ def _lanes(params, param, x_name, xs, start, stops, omega0, epsilon) -> MapArgs:
     """The `MapArgs` of a step's branches in `param`, as `continuation` builds them, every
     leaf batched: lane (j, d) at X = `xs[j]` (if `x_name`), from `start` towards `stops[d]`."""
     shape = (len(xs) * len(stops),)
-    full = lambda x: jnp.broadcast_to(jnp.asarray(x, dtype=float), shape)  # noqa: E731
+    full = lambda x: jnp.broadcast_to(as_float(x), shape)  # noqa: E731
     batched = jax.tree.map(full, params)
     if x_name:
         batched = with_field(batched, x_name, full(np.repeat(xs, len(stops))))
