@@ -18,6 +18,7 @@ The machine is shared: compare the emitters within one run.
 
 import argparse
 import json
+import os
 import statistics
 import subprocess
 import sys
@@ -78,8 +79,6 @@ def _round(k: int) -> dict:
 
 
 def _environment() -> dict:
-    import os
-
     # No compilation cache, one device; the process's own emitters are overridden per compile.
     return dict(os.environ, JAX_ENABLE_COMPILATION_CACHE="false", ROTORJAX_HOST_DEVICES="1")
 
