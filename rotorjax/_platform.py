@@ -8,11 +8,16 @@ Nothing here changes JAX once its backend has started, and the user's own settin
 an `XLA_FLAGS` that already sets `--xla_force_host_platform_device_count`,
 `--xla_cpu_prefer_vector_width`, `--xla_backend_extra_options`,
 `--xla_cpu_use_fusion_emitters` or `--xla_cpu_enable_concurrency_optimized_scheduler`, a
-`JAX_COMPILATION_CACHE_DIR`, or the variables below.
+`JAX_COMPILATION_CACHE_DIR`, or the variables below. A flag or LLVM option the installed
+jaxlib does not know, on which XLA would abort, is never set (`xla_knows`).
 """
 
+import functools
+import importlib.util
+import mmap
 import os
 import re
+import struct
 import sys
 from pathlib import Path
 
@@ -85,9 +90,60 @@ def use_all_cores(environ=os.environ) -> int | None:
 
 
 def _ours_to_set(environ, flag: str) -> bool:
-    """Whether rotorjax may set `flag`: the user's `XLA_FLAGS` does not, and JAX's backend
-    has not started."""
-    return flag not in environ.get("XLA_FLAGS", "") and not backend_started()
+    """Whether rotorjax may set `flag`: the user's `XLA_FLAGS` does not, JAX's backend has
+    not started, and the installed XLA knows it (`xla_knows`)."""
+    return flag not in environ.get("XLA_FLAGS", "") and not backend_started() and xla_knows(flag)
+
+
+def xla_knows(option: str) -> bool:
+    """Whether the installed jaxlib knows `option`: an XLA flag (`--xla_...`, with or
+    without `=value`) or an LLVM option (`-enable-misched=false`). XLA aborts the process
+    at backend start on a flag it does not know, LLVM on an option, and both come and go
+    between jaxlib releases; so rotorjax sets only those this one has. Read from jaxlib's
+    native library without loading it: each name is a NUL-terminated string of its
+    read-only data (`_read_only_ranges`). True where there is no jaxlib to read."""
+    return _library_has(option.lstrip("-").split("=", 1)[0].encode() + b"\0")
+
+
+@functools.cache
+def _library_has(name: bytes) -> bool:
+    library = _native_library()
+    if library is None:
+        return True
+    with open(library, "rb") as file, mmap.mmap(file.fileno(), 0, access=mmap.ACCESS_READ) as data:
+        ranges = _read_only_ranges(data) or [(0, len(data))]  # not ELF: the whole file
+        return any(data.find(name, start, start + size) >= 0 for start, size in ranges)
+
+
+@functools.cache
+def _native_library() -> Path | None:
+    """jaxlib's XLA: the largest shared library in its folder (`libjax_common.so`, earlier
+    `xla_extension.so`), or None."""
+    spec = importlib.util.find_spec("jaxlib")
+    if spec is None or spec.origin is None:
+        return None
+    libraries = [p for p in Path(spec.origin).parent.iterdir()
+                 if p.suffix in (".so", ".dylib", ".pyd")]  # fmt: skip
+    return max(libraries, key=lambda p: p.stat().st_size, default=None)
+
+
+def _read_only_ranges(data) -> list[tuple[int, int]]:
+    """(offset, size) of the read-only data sections (`.rodata*`, `.lrodata*`) of a 64-bit
+    little-endian ELF file's bytes, [] for any other file."""
+    if data[:6] != b"\x7fELF\x02\x01":
+        return []
+    table = struct.unpack_from("<Q", data, 0x28)[0]
+    entry_size, count, names_index = struct.unpack_from("<HHH", data, 0x3A)
+    # Each section header: name (offset in the names section), type, flags, address, offset, size.
+    headers = [struct.unpack_from("<IIQQQQ", data, table + k * entry_size) for k in range(count)]
+    names = headers[names_index][4]
+    ranges = []
+    for name, _, _, _, offset, size in headers:
+        if data[names + name : data.find(b"\0", names + name)].startswith(
+            (b".rodata", b".lrodata")
+        ):
+            ranges.append((offset, size))
+    return ranges
 
 
 def _add_xla_flag(environ, flag: str, value: int | str | None) -> int | str | None:
@@ -204,14 +260,13 @@ def fast_compile_options(environ=os.environ, plugins: bool | None = None) -> tup
     `FAST_COMPILE_OPTIONS`, which cut XLA's CPU compile of the README main job's program by
     0.2–2.2 s and change no result (BENCHMARKS.md, session 25); `off`, none. LLVM's options
     are global, and a GPU's compiler is LLVM too, so none are set where a JAX plugin (a
-    GPU's: the `jax_plugins` package) is installed (`plugins` overrides the check)."""
+    GPU's: the `jax_plugins` package) is installed (`plugins` overrides the check), nor
+    any this jaxlib's LLVM does not know (`xla_knows`)."""
     if not _fast_compile(environ):
         return ()
     if plugins is None:
-        import importlib.util
-
         plugins = importlib.util.find_spec("jax_plugins") is not None
-    return () if plugins else FAST_COMPILE_OPTIONS
+    return () if plugins else tuple(filter(xla_knows, FAST_COMPILE_OPTIONS))
 
 
 def _fast_compile(environ) -> bool:

@@ -30,8 +30,10 @@ from rotorjax._platform import (
     use_backend_options,
     use_fast_fusion_emitters,
     use_lane_independent_scheduler,
+    use_wide_vectors,
     vector_width,
     without_loop_kernels,
+    xla_knows,
 )
 
 #: As hex floats: `bifurcation` (sharded fixed steps, exponents included), `grid` (sharded),
@@ -325,6 +327,55 @@ def test_fast_fusion_emitters_follow_the_variable_and_a_users_flag(monkeypatch):
     monkeypatch.setattr("rotorjax._platform.backend_started", lambda: True)
     started = {}
     assert not use_fast_fusion_emitters(started) and "XLA_FLAGS" not in started
+
+
+#: Starts JAX's backend: XLA reads its flags then, and LLVM's options at the first compile.
+BACKEND_SCRIPT = "import jax; print(float((jax.numpy.ones(2) + 1).sum()))"
+
+
+def _backend_starts_with(xla_flags):
+    environ = {**os.environ, "XLA_FLAGS": xla_flags, "JAX_PLATFORMS": "cpu"}
+    return subprocess.run([sys.executable, "-c", BACKEND_SCRIPT], env=environ,
+                          capture_output=True, text=True).returncode == 0  # fmt: skip
+
+
+@pytest.mark.parametrize(
+    "xla_flags, option",
+    [
+        ("--xla_rotorjax_no_such_flag=1", "--xla_rotorjax_no_such_flag=1"),
+        ("--xla_backend_extra_options=-rotorjax-no-such-option", "-rotorjax-no-such-option"),
+        (f"{FUSION_EMITTERS_FLAG}=false", FUSION_EMITTERS_FLAG),
+        ("--xla_backend_extra_options=-enable-misched=false", "-enable-misched=false"),
+    ],
+)
+def test_xla_knows_the_flags_and_options_xla_accepts(xla_flags, option):
+    # XLA aborts at backend start on a flag it does not know, LLVM on an unknown option.
+    assert xla_knows(option) == _backend_starts_with(xla_flags)
+
+
+def test_every_flag_and_option_rotorjax_sets_is_one_this_jaxlib_knows():
+    flags = run_on_host_devices("import json, os, rotorjax; print(json.dumps("
+                                "{'flags': os.environ['XLA_FLAGS']}))", 1)["flags"]  # fmt: skip
+    options = [o for f in flags.split() for o in f.split("=", 1)[1].split(",")
+               if f.startswith("--xla_backend_extra_options") and o.startswith("-")]  # fmt: skip
+    assert options and all(xla_knows(o) for o in options)
+    assert all(xla_knows(flag) for flag in flags.split())
+
+
+def test_flags_and_options_xla_does_not_know_are_not_set(monkeypatch):
+    monkeypatch.setattr("rotorjax._platform.backend_started", lambda: False)
+    unknown = {FUSION_EMITTERS_FLAG, "--xla_cpu_prefer_vector_width", FAST_COMPILE_OPTIONS[0]}
+    monkeypatch.setattr("rotorjax._platform.xla_knows", lambda option: option not in unknown)
+    environ = {"ROTORJAX_HOST_DEVICES": "2"}
+    assert use_all_cores(environ) == 2
+    assert use_wide_vectors(environ, avx512=True) is None
+    assert not use_fast_fusion_emitters(environ)
+    assert use_lane_independent_scheduler(environ)
+    assert use_backend_options(environ, plugins=False) == [
+        f"xla_cpu_small_while_loop_byte_threshold={LOOP_KERNEL_BYTES}",
+        *FAST_COMPILE_OPTIONS[1:],
+    ]
+    assert not any(option in environ["XLA_FLAGS"] for option in unknown)
 
 
 def test_cache_folder_follows_flag_then_variables():
