@@ -367,10 +367,7 @@ def _load(path: Path):
         from jax.experimental.serialize_executable import deserialize_and_load
 
         if any(target.startswith("lapack_") for target in targets):
-            # Tracing a LAPACK call sets up jaxlib's kernels; a loaded program does not trace.
-            from jax._src.lax.linalg import initialize_lapack
-
-            initialize_lapack()
+            _initialize_lapack()
 
         devices = {d.id: d for d in jax.local_devices()}
         execution_devices = [devices[i] for i in device_ids]
@@ -379,6 +376,19 @@ def _load(path: Path):
     except Exception:  # missing, partial or stale: compiled again
         return None
     return _program(compiled, skeleton)
+
+
+def _initialize_lapack():
+    """Set up jaxlib's LAPACK kernels, as tracing a LAPACK call does (a loaded program does
+    not trace): `initialize_lapack` where JAX has it (0.10.2 does, 0.7.2 does not), else the
+    call it wraps."""
+    try:
+        from jax._src.lax.linalg import initialize_lapack
+    except ImportError:
+        from jax._src.lib import lapack
+
+        initialize_lapack = lapack._lapack.initialize
+    initialize_lapack()
 
 
 def _program(compiled, skeleton):
