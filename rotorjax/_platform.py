@@ -110,9 +110,15 @@ def _library_has(name: bytes) -> bool:
     library = _native_library()
     if library is None:
         return True
-    with open(library, "rb") as file, mmap.mmap(file.fileno(), 0, access=mmap.ACCESS_READ) as data:
-        ranges = _read_only_ranges(data) or [(0, len(data))]  # not ELF: the whole file
-        return any(data.find(name, start, start + size) >= 0 for start, size in ranges)
+    try:
+        with (
+            open(library, "rb") as file,
+            mmap.mmap(file.fileno(), 0, access=mmap.ACCESS_READ) as data,
+        ):
+            ranges = _read_only_ranges(data) or [(0, len(data))]  # not ELF: the whole file
+            return any(data.find(name, start, start + size) >= 0 for start, size in ranges)
+    except (OSError, ValueError, struct.error):  # unreadable: cannot tell, as before
+        return True
 
 
 @functools.cache

@@ -357,10 +357,25 @@ def test_xla_knows_the_flags_and_options_xla_accepts(xla_flags, option):
 def test_every_flag_and_option_rotorjax_sets_is_one_this_jaxlib_knows():
     flags = run_on_host_devices("import json, os, rotorjax; print(json.dumps("
                                 "{'flags': os.environ['XLA_FLAGS']}))", 1)["flags"]  # fmt: skip
-    options = [o for f in flags.split() for o in f.split("=", 1)[1].split(",")
-               if f.startswith("--xla_backend_extra_options") and o.startswith("-")]  # fmt: skip
+    extra = [f.split("=", 1)[1] for f in flags.split() if f.startswith("--xla_backend_extra")]
+    options = [option for value in extra for option in value.split(",") if option.startswith("-")]
     assert options and all(xla_knows(o) for o in options)
     assert all(xla_knows(flag) for flag in flags.split())
+
+
+def test_xla_knows_reads_a_library_that_is_not_elf_whole_and_an_unreadable_one_as_known(
+    tmp_path, monkeypatch
+):
+    from rotorjax import _platform
+
+    library = tmp_path / "libxla.dylib"
+    monkeypatch.setattr(_platform, "_native_library", lambda: library)
+    monkeypatch.setattr(_platform, "_library_has", _platform._library_has.__wrapped__)
+    library.write_bytes(b"\xcf\xfa\xed\xfe" + b"\0" * 64 + b"xla_made_up_flag\0-made-up-option\0")
+    assert xla_knows("--xla_made_up_flag=1") and xla_knows("-made-up-option=true")
+    assert not xla_knows("--xla_made_up") and not xla_knows("--xla_other_flag")
+    library.write_bytes(b"")  # nothing to map: cannot tell, so set as before
+    assert xla_knows("--xla_other_flag")
 
 
 def test_flags_and_options_xla_does_not_know_are_not_set(monkeypatch):
