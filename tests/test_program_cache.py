@@ -2,6 +2,7 @@
 `eqx.filter_jit`, loaded instead of traced, one per key, and nothing kept that cannot be
 named safely."""
 
+import os
 import pickle
 import subprocess
 import sys
@@ -192,12 +193,17 @@ def test_a_lyapunov_exponent_inside_keep_programs_is_loaded_and_gives_the_same_b
     assert _bits(kept) == _bits(expected)
 
 
+#: argv: the programs' folder, and "older" to load as with a JAX that has no
+#: `initialize_lapack` (0.7.2 and before).
 LAPACK_SCRIPT = """
 import sys
 from pathlib import Path
 import jax.numpy as jnp
+import jax._src.lax.linalg
 import rotorjax
 from rotorjax._program_cache import disk_cached_jit, keep_programs
+if sys.argv[2] == "older":
+    del jax._src.lax.linalg.initialize_lapack
 matrix = jnp.array([[4.0, 1.0, 0.5], [1.0, 3.0, 0.2], [0.5, 0.2, 2.0]])
 with keep_programs(Path(sys.argv[1])):
     x = disk_cached_jit(jnp.linalg.solve)(matrix, jnp.array([1.0, 2.0, 3.0]))
@@ -205,14 +211,19 @@ print([float(v).hex() for v in x])
 """
 
 
-def test_a_kept_program_with_lapack_calls_runs_in_a_new_process(tmp_path):
+@pytest.mark.parametrize("jax_lapack", ["current", "older"])
+def test_a_kept_program_with_lapack_calls_runs_in_a_new_process(tmp_path, jax_lapack):
     # A new process that loads the program has not traced it, and so has not set up
-    # jaxlib's LAPACK kernels (it crashed before the loader did).
-    runs = [subprocess.run([sys.executable, "-c", LAPACK_SCRIPT, str(tmp_path)],
-                           capture_output=True, text=True) for _ in range(2)]  # fmt: skip
+    # jaxlib's LAPACK kernels (it crashed before the loader did; with JAX 0.7.2, which
+    # names their set-up otherwise, every load failed and the program compiled again).
+    env = {**os.environ, "JAX_LOG_COMPILES": "1"}
+    runs = [subprocess.run([sys.executable, "-c", LAPACK_SCRIPT, str(tmp_path), mode],
+                           capture_output=True, text=True, env=env)
+            for mode in ("current", jax_lapack)]  # fmt: skip
     assert [run.returncode for run in runs] == [0, 0], runs[1].stderr[-2000:]
     (path,) = tmp_path.iterdir()
-    assert pickle.loads(zlib.decompress(path.read_bytes())) is not None  # kept, and loaded
+    assert pickle.loads(zlib.decompress(path.read_bytes())) is not None  # kept
+    assert "solve" in runs[0].stderr and "solve" not in runs[1].stderr  # loaded, not compiled
     assert runs[0].stdout == runs[1].stdout
 
 
