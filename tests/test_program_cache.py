@@ -202,8 +202,8 @@ import jax.numpy as jnp
 import jax._src.lax.linalg
 import rotorjax
 from rotorjax._program_cache import disk_cached_jit, keep_programs
-if sys.argv[2] == "older":
-    del jax._src.lax.linalg.initialize_lapack
+if sys.argv[2] == "older" and hasattr(jax._src.lax.linalg, "initialize_lapack"):
+    del jax._src.lax.linalg.initialize_lapack  # (JAX 0.7.2 and before have none to delete)
 matrix = jnp.array([[4.0, 1.0, 0.5], [1.0, 3.0, 0.2], [0.5, 0.2, 2.0]])
 with keep_programs(Path(sys.argv[1])):
     x = disk_cached_jit(jnp.linalg.solve)(matrix, jnp.array([1.0, 2.0, 3.0]))
