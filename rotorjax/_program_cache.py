@@ -146,9 +146,7 @@ class _DiskCachedJit(NamedByItsFunction):
         work = (self._compile_and_write, lowered, skeleton, path)
         threading.Thread(target=pending.run, args=work, name="compile_ahead", daemon=True).start()
         static, structure = jax.tree_util.tree_flatten(skeleton)
-        # `jax.ShapeDtypeStruct`s from JAX 0.7 on; JAX 0.6's `OutInfo`s made into them.
-        arrays = (jax.ShapeDtypeStruct(a.shape, a.dtype, sharding=a.sharding)
-                  for a in lowered.out_info)  # fmt: skip
+        arrays = iter(lowered.out_info)
         return jax.tree_util.tree_unflatten(
             structure, [next(arrays) if leaf is _DYNAMIC else leaf for leaf in static]
         )

@@ -135,16 +135,11 @@ class CompileLog:
             self._level.__exit__(*exc)
         self._log.__exit__(*exc)
         self.names = [
-            _jit_name(r.getMessage().split()[1])
+            r.getMessage().split()[1]
             for r in self._records
             if r.getMessage().startswith("Compiling ")
         ]
         return False
-
-
-def _jit_name(name: str) -> str:
-    """A compiled function's name as JAX >= 0.7 logs it, "jit(f)" (JAX 0.6 logs "f")."""
-    return name if name.startswith("jit(") else f"jit({name})"
 
 
 class _Records(logging.Handler):

@@ -3,7 +3,6 @@ warm start from its persistent compilation cache."""
 
 import json
 import os
-import re
 import shutil
 import subprocess
 import sys
@@ -407,10 +406,6 @@ def _tree(folder):
     return sorted(str(p.relative_to(folder)) for p in folder.rglob("*"))
 
 
-#: JAX's log of a compile of `run_simulation` ("jit(run_simulation)" from JAX 0.7 on).
-COMPILING_RUN_SIMULATION = re.compile(r"Compiling (jit\()?run_simulation\b")
-
-
 def test_cli_writes_its_compilation_cache_and_reads_it_on_a_second_run(tmp_path):
     cache = tmp_path / "cache"
     cmd = [sys.executable, "-m", "rotorjax", "--cache-dir", str(cache), "simulate",
@@ -418,7 +413,7 @@ def test_cli_writes_its_compilation_cache_and_reads_it_on_a_second_run(tmp_path)
            "48", "--n-lyapunov", "3", "--json"]  # fmt: skip
     env = {**os.environ, "JAX_LOG_COMPILES": "1"}
     first = subprocess.run(cmd, capture_output=True, text=True, env=env, check=True)
-    assert COMPILING_RUN_SIMULATION.search(first.stderr)
+    assert "Compiling jit(run_simulation)" in first.stderr
     programs = sorted(p.name for p in (cache / PROGRAM_FOLDER).iterdir())
     assert [name.split("-")[0] for name in programs] == ["classify", "run_simulation"]
     written = _tree(cache)
@@ -429,7 +424,7 @@ def test_cli_writes_its_compilation_cache_and_reads_it_on_a_second_run(tmp_path)
     # Without them, it compiles them again, under the same names (keys).
     shutil.rmtree(cache / PROGRAM_FOLDER)
     third = subprocess.run(cmd, capture_output=True, text=True, env=env, check=True)
-    assert COMPILING_RUN_SIMULATION.search(third.stderr)
+    assert "Compiling jit(run_simulation)" in third.stderr
     assert sorted(p.name for p in (cache / PROGRAM_FOLDER).iterdir()) == programs
     plain = subprocess.run([*cmd[:3], "--no-cache", *cmd[5:]], capture_output=True, text=True,
                            check=True)  # fmt: skip
