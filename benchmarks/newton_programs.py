@@ -15,7 +15,9 @@ only), and the results, which the two settings must give to rounding.
   Neimark–Sacker point at β = 0.5 solved again, and its forward-mode derivative in ln k_s
   (`special_point_value` under `jax.jvp`, as the study's slopes);
 - `sensitivity_map` (name it in `--workloads`): a 25 × 5 (ω, k_s) map of the full annular
-  rub's `max_normal_force`, from the one ω = 500 rad/s seed, at sensitivity_maps' settings.
+  rub's `max_normal_force`, from the one ω = 500 rad/s seed, at sensitivity_maps' settings;
+- `sensitivity_map_400` (name it too): a 20 × 20 (ω, E_coating) map of the same response
+  from rest, 100 transient revolutions, at the default 256 steps a revolution.
 
 With `--before DIR` (a source tree, e.g. a `git worktree` of another commit) the two
 variants are that code and this one, both with the default setting, in place of the two
@@ -72,6 +74,18 @@ axes = {"omega": np.linspace(440.0, 560.0, 25), "k_s": np.geomspace(10e6, 40e6, 
 def call():
     ds = rj.sensitivity_map(params, axes, response="max_normal_force", y0=seed, n_transient=300,
                             n_record=16, steps_per_rev=128)
+    return np.concatenate([ds[name].values.ravel().astype(float)
+                           for name in ("value", "d_E_coating", "d_k_s", "converged", "settled")])
+""",
+    # The same map at 400 points from rest at the defaults: its shooting runs longer there.
+    "sensitivity_map_400": """
+import time
+import jax, numpy as np
+import rotorjax as rj
+params = rj.RotorParams()
+axes = {"omega": np.linspace(480.0, 540.0, 20), "E_coating": np.linspace(100e9, 210e9, 20)}
+def call():
+    ds = rj.sensitivity_map(params, axes, response="max_normal_force", n_transient=100)
     return np.concatenate([ds[name].values.ravel().astype(float)
                            for name in ("value", "d_E_coating", "d_k_s", "converged", "settled")])
 """,
