@@ -16,8 +16,8 @@ only), and the results, which the two settings must give to rounding.
   (`special_point_value` under `jax.jvp`, as the study's slopes);
 - `sensitivity_map` (name it in `--workloads`): a 25 × 5 (ω, k_s) map of the full annular
   rub's `max_normal_force`, from the one ω = 500 rad/s seed, at sensitivity_maps' settings;
-- `sensitivity_map_400` (name it too): a 20 × 20 (ω, E_coating) map of the same response
-  from rest, 100 transient revolutions, at the default 256 steps a revolution.
+- `sensitivity_map_400` (name it too): a 20 × 20 (ω, E_coating) map of `max_normal_force`
+  at β = 0 from rest, 100 transient revolutions, at the default 256 steps a revolution.
 
 With `--before DIR` (a source tree, e.g. a `git worktree` of another commit) the two
 variants are that code and this one, both with the default setting, in place of the two
@@ -77,7 +77,7 @@ def call():
     return np.concatenate([ds[name].values.ravel().astype(float)
                            for name in ("value", "d_E_coating", "d_k_s", "converged", "settled")])
 """,
-    # The same map at 400 points from rest at the defaults: its shooting runs longer there.
+    # A larger map, from rest at the default steps: its shooting's run outweighs its compile.
     "sensitivity_map_400": """
 import time
 import jax, numpy as np
