@@ -45,6 +45,17 @@ params = rj.RotorParams()
 seed = np.asarray(rj.simulate(params, 500.0, n_transient=600, n_record=2).poincare[-1])
 """
 
+#: The maps' start, and the values compared between the variants.
+_MAP = """
+import time
+import jax, numpy as np
+import rotorjax as rj
+params = rj.RotorParams()
+def map_values(ds):
+    return np.concatenate([ds[name].values.ravel().astype(float)
+                           for name in ("value", "d_E_coating", "d_k_s", "converged", "settled")])
+"""
+
 WORKLOADS = {
     "shooting": _SEED
     + """
@@ -64,30 +75,21 @@ def call():
     ds = rj.continuation(params, "omega", 450.0, 560.0, omega=500.0, y_seed=seed)
     return np.concatenate([ds.omega.values, [ds.sizes["point"]]])
 """,
-    "sensitivity_map": """
-import time
-import jax, numpy as np
-import rotorjax as rj
-params = rj.RotorParams()
+    "sensitivity_map": _MAP
+    + """
 seed = rj.simulate(params, 500.0, n_transient=600, n_record=2, samples_per_rev=128).poincare[-1]
 axes = {"omega": np.linspace(440.0, 560.0, 25), "k_s": np.geomspace(10e6, 40e6, 5)}
 def call():
-    ds = rj.sensitivity_map(params, axes, response="max_normal_force", y0=seed, n_transient=300,
-                            n_record=16, steps_per_rev=128)
-    return np.concatenate([ds[name].values.ravel().astype(float)
-                           for name in ("value", "d_E_coating", "d_k_s", "converged", "settled")])
+    return map_values(rj.sensitivity_map(params, axes, response="max_normal_force", y0=seed,
+                                         n_transient=300, n_record=16, steps_per_rev=128))
 """,
     # A larger map, from rest at the default steps: its shooting's run outweighs its compile.
-    "sensitivity_map_400": """
-import time
-import jax, numpy as np
-import rotorjax as rj
-params = rj.RotorParams()
+    "sensitivity_map_400": _MAP
+    + """
 axes = {"omega": np.linspace(480.0, 540.0, 20), "E_coating": np.linspace(100e9, 210e9, 20)}
 def call():
-    ds = rj.sensitivity_map(params, axes, response="max_normal_force", n_transient=100)
-    return np.concatenate([ds[name].values.ravel().astype(float)
-                           for name in ("value", "d_E_coating", "d_k_s", "converged", "settled")])
+    return map_values(rj.sensitivity_map(params, axes, response="max_normal_force",
+                                         n_transient=100))
 """,
     "special": """
 import sys, time
